@@ -1,0 +1,136 @@
+/* main.c — the mpsim command line (analyses.md section 5): argument parsing and exit statuses.
+ * Everything else lives in libmpsim. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mpsim.h"
+
+static const char usage_text[] =
+    "usage: mpsim [run] FILE [options]    run every analysis section in order\n"
+    "       mpsim check FILE [options]    parse and elaborate, report every error, print the model summary\n"
+    "       mpsim equations FILE          print the formulated equations\n"
+    "       mpsim params FILE [options]   list parameters with values, units and descriptions\n"
+    "       mpsim COMMAND --help          help on one command\n"
+    "\n"
+    "options:\n"
+    "  -o DIR          write result files (CSV per analysis, JSON summary) into DIR\n"
+    "  --dynast        also write the classic DIR/STEM.O result file\n"
+    "  --plot SPEC     draw the results (FILE.svg, FILE.png, FILE.pdf, - for the terminal, x:y pairs)\n"
+    "  -D name=value   override a parameter (repeatable)\n"
+    "  -L DIR          search DIR for submodel libraries NAME.dyn (repeatable)\n"
+    "  --rtol X        relative tolerance of the transient analysis (default 1e-6)\n"
+    "  --atol X        absolute tolerance (default 1e-9)\n"
+    "  --quiet         no progress line, no notes\n"
+    "  --version       print the version\n"
+    "  --help          print this help\n"
+    "\n"
+    "exit status: 0 success, 1 the model is wrong, 2 an analysis failed numerically,\n"
+    "             3 usage or I/O error. See mpsim(1) and docs/ for the problem language.\n";
+
+static const char *const command_help[][2] = {
+    {"run", "usage: mpsim [run] FILE [options]\n"
+            "Parses and elaborates FILE, then runs its analysis sections (*TR, *AC, *PZ, *TRA, *FRE)\n"
+            "in file order and prints their tables; -o DIR writes CSV files and a JSON summary.\n"},
+    {"check", "usage: mpsim check FILE [-D name=value] [-L DIR]\n"
+              "Parses and elaborates FILE and reports every error it finds as\n"
+              "  file:line:col: error: message\n"
+              "with the source line and a caret. When the model is correct it prints a summary:\n"
+              "title, nodes, elements by type, signals, variables, parameters and analyses.\n"
+              "Exit status 0 when the model is correct, 1 when it is not, 3 for usage or I/O errors.\n"},
+    {"equations", "usage: mpsim equations FILE\n"
+                  "Prints the extended nodal equations of the model as the course's tables.\n"},
+    {"params", "usage: mpsim params FILE [-D name=value] [-L DIR]\n"
+               "Lists every parameter (top-level ones and those of submodel instances, as\n"
+               "instance.name) with its value, unit and description taken from '::[unit] text'\n"
+               "comments. -D overrides are shown with their new value.\n"},
+};
+
+static int usage_error(const char *msg, const char *arg) {
+  fprintf(stderr, "mpsim: %s%s%s\n", msg, arg ? " " : "", arg ? arg : "");
+  fprintf(stderr, "Try 'mpsim --help'.\n");
+  return MP_USAGE_ERROR;
+}
+
+static int print_help(const char *cmd) {
+  for (size_t i = 0; i < sizeof command_help / sizeof command_help[0]; i++)
+    if (cmd && strcmp(cmd, command_help[i][0]) == 0) {
+      fputs(command_help[i][1], stdout);
+      return MP_OK;
+    }
+  fputs(usage_text, stdout);
+  return MP_OK;
+}
+
+int main(int argc, char **argv) {
+  const char *cmd = NULL, *file = NULL;
+  int i = 1;
+  if (i < argc && (strcmp(argv[i], "run") == 0 || strcmp(argv[i], "check") == 0 ||
+                   strcmp(argv[i], "equations") == 0 || strcmp(argv[i], "params") == 0))
+    cmd = argv[i++];
+  mp_session *s = mp_session_new();
+  int status = MP_OK;
+  const char *outdir = NULL;
+  (void)outdir;
+  for (; i < argc; i++) {
+    const char *a = argv[i];
+    int has_value = i + 1 < argc;
+    if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+      mp_session_free(s);
+      return print_help(cmd);
+    } else if (strcmp(a, "--version") == 0) {
+      printf("mpsim %s\n", MPSIM_VERSION);
+      mp_session_free(s);
+      return MP_OK;
+    } else if (strcmp(a, "-D") == 0 || strncmp(a, "-D", 2) == 0) {
+      const char *v = a[2] ? a + 2 : (has_value ? argv[++i] : NULL);
+      if (!v) status = usage_error("-D needs name=value", NULL);
+      else if (mp_session_define(s, v) != MP_OK) status = MP_USAGE_ERROR;
+    } else if (strcmp(a, "-L") == 0 || strncmp(a, "-L", 2) == 0) {
+      const char *v = a[2] ? a + 2 : (has_value ? argv[++i] : NULL);
+      if (!v) status = usage_error("-L needs a folder", NULL);
+      else mp_session_add_libdir(s, v);
+    } else if (strcmp(a, "-o") == 0 || strcmp(a, "--plot") == 0 || strcmp(a, "--rtol") == 0 ||
+               strcmp(a, "--atol") == 0) {
+      if (!has_value) status = usage_error("missing value after", a);
+      else if (strcmp(a, "-o") == 0) outdir = argv[++i];
+      else i++;
+    } else if (strcmp(a, "--dynast") == 0 || strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
+      /* accepted; used by the analyses */
+    } else if (a[0] == '-' && a[1]) {
+      status = usage_error("unknown option", a);
+    } else if (!file) {
+      file = a;
+    } else {
+      status = usage_error("more than one problem file:", a);
+    }
+    if (status) break;
+  }
+  if (!status && !file) status = usage_error("no problem file given", NULL);
+  if (status) {
+    mp_session_print_diagnostics(s, stderr);
+    mp_session_free(s);
+    return status;
+  }
+  if (!cmd) cmd = "run";
+  status = mp_session_load(s, file);
+  mp_session_print_diagnostics(s, stderr);
+  if (status == MP_OK) {
+    if (strcmp(cmd, "check") == 0) {
+      mp_session_print_summary(s, stdout);
+    } else if (strcmp(cmd, "params") == 0) {
+      mp_session_print_params(s, stdout);
+    } else {
+      fprintf(stderr,
+              "mpsim: '%s' is not supported yet: this version parses and elaborates models "
+              "(mpsim check, mpsim params); the numerical analyses come in the next release\n",
+              cmd);
+      status = MP_NUM_ERROR;
+    }
+  } else if (mp_session_error_count(s) > 0 && status == MP_MODEL_ERROR) {
+    int n = mp_session_error_count(s);
+    fprintf(stderr, "mpsim: %d error%s in %s\n", n, n == 1 ? "" : "s", file);
+  }
+  mp_session_free(s);
+  return status;
+}
