@@ -40,9 +40,12 @@ $(BUILD)/tests/%: tests/unit/%.c $(BUILD)/libmpsim.a tests/unit/test.h
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $< $(BUILD)/libmpsim.a $(LDLIBS) -o $@
 
+$(BUILD)/fuzz_replay: tests/fuzz/fuzz_front.c tests/fuzz/replay.c $(BUILD)/libmpsim.a
+	$(CC) $(CFLAGS) tests/fuzz/fuzz_front.c tests/fuzz/replay.c $(BUILD)/libmpsim.a $(LDLIBS) -o $@
+
 unit: $(UNIT_BIN)
 
-test: $(BUILD)/mpsim $(UNIT_BIN)
+test: $(BUILD)/mpsim $(UNIT_BIN) $(BUILD)/fuzz_replay
 	@BUILD=$(BUILD) sh tests/run_tests.sh
 
 asan:

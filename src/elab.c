@@ -60,7 +60,7 @@ typedef struct pending_call {
   const ast_file *file;     /* where sub is defined */
   const uint8_t *kinds;     /* terminal kinds */
   int *actual_index;        /* node / signal declared for each actual (-1 for inputs) */
-  int inst;                 /* entity index */
+  int inst;                 /* index into the scope's children */
 } pending_call;
 
 struct scope {
@@ -101,12 +101,12 @@ typedef struct elab {
   const elab_opts *o;
   const ast_file *file;
   arena *a;                 /* the model's arena */
-  arena ast_arena;          /* library files' trees */
   char *dir;                /* the problem file's folder */
   VEC(libfile) libs;
   ast_file *stdlib;
   VEC(subinfo) infos;
   VEC(const ast_submodel *) stack;  /* instantiation chain, for recursion */
+  VEC(const ast_submodel *) cstack; /* classification chain, for recursion */
   VEC(ldef *) defstack;             /* resolution chain, for cycles */
   VEC(scope *) defstack_scope;
   ast_expr **define_exprs;          /* parsed -D values */
@@ -298,7 +298,7 @@ static ast_file *load_library(elab *E, const char *path, mp_loc from) {
     diag_error(E->d, from, "cannot read the submodel library '%s': %s", path, strerror(errno));
   } else {
     int before = E->d->nerrors;
-    ast_file *f = parse_source(src, 1, &E->ast_arena, E->d);
+    ast_file *f = parse_source(src, 1, E->a, E->d);
     if (E->d->nerrors == before) lf.ast = f;
   }
   vec_push(E->libs, lf);
@@ -403,13 +403,11 @@ static subinfo *info_of(elab *E, const ast_submodel *sub) {
 
 static subinfo *classify(elab *E, const ast_submodel *sub, const ast_file *file) {
   subinfo *si = info_of(E, sub);
-  if (si) {
-    if (si->state == 1) return si; /* recursion: reported when instantiated */
-    return si;
-  }
+  if (si) return si;
   subinfo n = {sub, file, xcalloc((size_t)(sub->nterms ? sub->nterms : 1), 1), 1};
   vec_push(E->infos, n);
-  int idx = E->infos.n - 1;
+  vec_push(E->cstack, sub);
+  int idx = E->infos.n - 1, failed = 0;
   uint8_t *kinds = n.kinds;
   for (int i = 0; i < sub->body.n; i++) {
     const ast_stmt *st = sub->body.v[i];
@@ -426,7 +424,22 @@ static subinfo *classify(elab *E, const ast_submodel *sub, const ast_file *file)
       const ast_submodel *callee = find_submodel(E, st->sub.name, file, st->sub.loc, &wf, 0);
       if (!callee) continue;
       subinfo *ci = classify(E, callee, wf);
-      if (!ci || ci->state != 2) continue;
+      if (ci->state == 1) {
+        /* the callee is being classified: a cycle of submodels */
+        strbuf b = {0};
+        int k = E->cstack.n - 1;
+        while (k > 0 && E->cstack.v[k] != callee) k--;
+        for (; k < E->cstack.n; k++) sb_printf(&b, "%s -> ", E->cstack.v[k]->name.name);
+        sb_puts(&b, callee->name.name);
+        diag_error(E->d, st->sub.loc, "recursive submodel: %s (a submodel cannot contain itself)", sb_str(&b));
+        sb_free(&b);
+        failed = 1;
+        continue;
+      }
+      if (ci->state != 2) {
+        failed = 1;
+        continue;
+      }
       for (int a = 0; a < st->nactuals && a < callee->nterms; a++) {
         const ast_expr *ac = st->actuals[a];
         if (ac->kind != AE_NAME || ac->sel != SEL_NONE) continue;
@@ -434,8 +447,9 @@ static subinfo *classify(elab *E, const ast_submodel *sub, const ast_file *file)
       }
     }
   }
+  E->cstack.n--;
   si = &E->infos.v[idx];
-  si->state = 2;
+  si->state = failed ? 3 : 2;
   return si;
 }
 
@@ -1114,11 +1128,13 @@ static void declare_call(elab *E, scope *S, const ast_stmt *st) {
   vec_push(S->children, NULL);
   if (!sub) return;
   subinfo *si = classify(E, sub, wf);
-  if (!si) return;
+  if (si->state != 2) return; /* its errors are reported */
   if (st->nactuals > sub->nterms) {
-    diag_error(E->d, st->actuals[sub->nterms]->loc, "extra actual: the submodel '%s' has %d terminal%s (%s%s)",
-               sub->name.name, sub->nterms, sub->nterms == 1 ? "" : "s", sub->nterms ? sub->terms[0].name : "none",
-               sub->nterms > 1 ? ", ..." : "");
+    strbuf b = {0};
+    for (int i = 0; i < sub->nterms; i++) sb_printf(&b, "%s%s", i ? ", " : "", sub->terms[i].name);
+    diag_error(E->d, st->actuals[sub->nterms]->loc, "extra actual: the submodel '%s' has %d terminal%s (%s)",
+               sub->name.name, sub->nterms, sub->nterms == 1 ? "" : "s", sub->nterms ? sb_str(&b) : "none");
+    sb_free(&b);
     return;
   }
   if (st->nactuals < sub->nterms) {
@@ -1368,7 +1384,7 @@ static void instantiate(elab *E, scope *S, pending_call *pc) {
   C->sub = sub;
   C->terms = terms;
   C->pvals = pv;
-  S->children.v[S->ents.v[pc->inst].index] = C;
+  S->children.v[pc->inst] = C;
   E->m->ninstances++;
   for (int i = 0; i < sub->nterms; i++) declare(E, C, sub->terms[i].name, ENT_TERM, i, sub->terms[i].loc);
   /* defaults, in the body's scope: a default may use earlier parameters */
@@ -1697,14 +1713,13 @@ mp_model *elab_model(const ast_file *f, const elab_opts *o, mp_diags *d) {
   E.o = o;
   E.file = f;
   E.a = &m->arena;
-  arena_init(&E.ast_arena);
   m->title = f->title ? arena_strdup(&m->arena, f->title) : NULL;
   m->file = f->src ? arena_strdup(&m->arena, f->src->name) : "";
   const char *slash = f->src ? strrchr(f->src->name, '/') : NULL;
   E.dir = slash ? xstrndup(f->src->name, (size_t)(slash - f->src->name)) : xstrdup(".");
   int start_errors = d->nerrors;
   mp_source *stdsrc = diag_add_source(d, "<standard library>", mpsim_stdlib_text, strlen(mpsim_stdlib_text));
-  E.stdlib = parse_source(stdsrc, 1, &E.ast_arena, d);
+  E.stdlib = parse_source(stdsrc, 1, E.a, d);
   /* -D values */
   E.define_exprs = xcalloc((size_t)(o->ndefines + 1), sizeof(ast_expr *));
   E.define_used = xcalloc((size_t)(o->ndefines + 1), sizeof(int));
@@ -1712,7 +1727,7 @@ mp_model *elab_model(const ast_file *f, const elab_opts *o, mp_diags *d) {
     char name[300];
     snprintf(name, sizeof name, "-D %s", o->define_names[i]);
     mp_source *src = diag_add_source(d, name, o->define_values[i], strlen(o->define_values[i]));
-    E.define_exprs[i] = parse_expr_source(src, &E.ast_arena, d);
+    E.define_exprs[i] = parse_expr_source(src, E.a, d);
   }
   /* the reference node */
   mp_loc none = {f->src, 0, 0};
@@ -1732,12 +1747,12 @@ mp_model *elab_model(const ast_file *f, const elab_opts *o, mp_diags *d) {
   for (int i = 0; i < E.libs.n; i++) free(E.libs.v[i].path);
   vec_free(E.libs);
   vec_free(E.stack);
+  vec_free(E.cstack);
   vec_free(E.defstack);
   vec_free(E.defstack_scope);
   free(E.define_exprs);
   free(E.define_used);
   free(E.dir);
-  arena_free(&E.ast_arena);
   if (d->nerrors > start_errors) {
     model_free(m);
     return NULL;

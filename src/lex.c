@@ -13,7 +13,7 @@
 #include <string.h>
 
 const char *const sel_names[] = {"", "V", "I", "VD", "ID", "V2", "I2", "VD2", "ID2"};
-const char *const sec_names[] = {"SYSTEM", "TR", "AC", "PZ", "TRA", "FRE", "END"};
+const char *const sec_names[] = {"SYSTEM", "TR", "AC", "PZ", "TRA", "FRE", "END", "?"};
 
 typedef struct lexer {
   const mp_source *src;
@@ -131,13 +131,11 @@ static int section_header(lexer *L) {
     L->pos++;
   else if (sect >= 0)
     diag_error(L->d, loc_at(L, L->pos), "missing ';' after the section header '*%s'", name);
-  if (sect < 0) {
-    diag_error(L->d, loc_at(L, beg),
-               "unknown section '*%s' (sections are *SYSTEM, *TR, *AC, *PZ, *TRA, *FRE, *END)", name);
-    return 0;
-  }
+  else
+    while (peekc(L, 0) == ';') L->pos++;
+  /* an unknown name is reported by the parser, which knows whether a statement was left open */
   token *t = push_tok(L, T_SECTION, beg);
-  t->sect = (uint8_t)sect;
+  t->sect = (uint8_t)(sect < 0 ? SEC_UNKNOWN : sect);
   t->text = name;
   return sect == SEC_END;
 }

@@ -17,7 +17,7 @@ typedef enum tok_kind {
   T_STRING,     /* text: contents without quotes */
   T_AT,         /* @NAME: text = NAME */
   T_EO,         /* EO@ */
-  T_SECTION,    /* *NAME; : sect = SEC_..., text = NAME */
+  T_SECTION,    /* *NAME; : sect = SEC_... (SEC_UNKNOWN for another name), text = NAME */
   T_SEMI, T_COMMA, T_LPAREN, T_RPAREN, T_ASSIGN, /* ; , ( ) = */
   T_LT, T_LE, T_GT, T_GE, T_EQ, T_NE,          /* < <= > >= == (<> or !=) */
   T_PLUS, T_MINUS, T_STAR, T_SLASH, T_CARET,   /* + - * / ^ */
@@ -30,7 +30,7 @@ typedef enum sel_kind { SEL_NONE, SEL_V, SEL_I, SEL_VD, SEL_ID, SEL_V2, SEL_I2, 
 extern const char *const sel_names[];  /* "", "V", "I", ... */
 
 /* Section kinds; the order is that of the file-name suffixes of analyses.md 4. */
-typedef enum sec_kind { SEC_SYSTEM, SEC_TR, SEC_AC, SEC_PZ, SEC_TRA, SEC_FRE, SEC_END } sec_kind;
+typedef enum sec_kind { SEC_SYSTEM, SEC_TR, SEC_AC, SEC_PZ, SEC_TRA, SEC_FRE, SEC_END, SEC_UNKNOWN } sec_kind;
 extern const char *const sec_names[];
 
 typedef struct token {

@@ -126,7 +126,13 @@ static void expected(parser *P, const char *what) {
     l.col += prev->end - prev->beg;
     if (!P->failed) {
       P->failed = 1;
-      diag_error(P->d, l, "missing ';' (expected %s before %s)", what, tdesc(P, t));
+      if (strcmp(what, "';'") == 0 && t->kind == T_SECTION)
+        diag_error(P->d, l, "missing ';' at the end of this statement (the line %d starts with '*', which begins %s)",
+                   t->line, t->sect == SEC_UNKNOWN ? "a section header, not a continuation" : tdesc(P, t));
+      else if (strcmp(what, "';'") == 0)
+        diag_error(P->d, l, "missing ';' at the end of this statement (the file ends here)");
+      else
+        diag_error(P->d, l, "missing ';' (expected %s before %s)", what, tdesc(P, t));
     }
     return;
   }
@@ -1004,7 +1010,7 @@ static int decl_cmp(const void *x, const void *y) {
 
 /* Each doc comment documents the declaration on its line with the largest column before it. */
 static void attach_docs(parser *P) {
-  qsort(P->decls.v, (size_t)P->decls.n, sizeof(decl), decl_cmp);
+  if (P->decls.n > 1) qsort(P->decls.v, (size_t)P->decls.n, sizeof(decl), decl_cmp);
   for (int i = 0; i < P->lx->docs.n; i++) {
     const doc_comment *dc = &P->lx->docs.v[i];
     int lo = 0, hi = P->decls.n; /* first decl at or after (line, col) */
@@ -1025,11 +1031,27 @@ static void parse_file(parser *P) {
   ast_file *f = P->file;
   ast_section *sec = NULL;
   int in_system = 0;
+  if (!P->library) {
+    int has = 0;
+    for (int i = 0; i < P->n && !has; i++) has = P->t[i].kind == T_SECTION && P->t[i].sect == SEC_SYSTEM;
+    if (!has) {
+      /* read the statements as the system's, to report their own errors too */
+      diag_error(P->d, tloc(P, tk(P)), "the file has no '*SYSTEM;' section: write '*SYSTEM;' before the model's statements");
+      in_system = 1;
+      f->has_system = 1;
+    }
+  }
   while (!at(P, T_EOF) && !diag_full(P->d)) {
     const token *t = tk(P);
     if (t->kind == T_SECTION) {
       advance(P);
       if (t->sect == SEC_END) break;
+      if (t->sect == SEC_UNKNOWN) {
+        diag_error(P->d, tloc(P, t), "unknown section '*%s' (sections are *SYSTEM, *TR, *AC, *PZ, *TRA, *FRE, *END)",
+                   t->text);
+        while (!at(P, T_SECTION) && !at(P, T_EOF)) advance(P);
+        continue;
+      }
       if (t->sect == SEC_SYSTEM) {
         if (P->library) {
           diag_error(P->d, tloc(P, t), "a library file holds submodel definitions only; '*SYSTEM;' is not allowed here");
@@ -1063,10 +1085,6 @@ static void parse_file(parser *P) {
       parse_submodel(P);
     }
   }
-  if (!P->library && !f->has_system && !diag_full(P->d)) {
-    mp_loc l = {P->src, 0, 0};
-    diag_error(P->d, l, "the file has no '*SYSTEM;' section");
-  }
   attach_docs(P);
 }
 
@@ -1080,6 +1098,26 @@ static void parser_init(parser *P, const mp_source *src, const lex_result *lx, a
   P->lx = lx;
 }
 
+/* The tree's lists grew with malloc; move them into the arena so the tree has one owner. */
+#define VEC_TO_ARENA(P, vec)                                              \
+  do {                                                                    \
+    size_t bytes_ = sizeof(*(vec).v) * (size_t)(vec).n;                   \
+    void *p_ = arena_alloc((P)->a, bytes_ ? bytes_ : 1);                  \
+    if (bytes_) memcpy(p_, (vec).v, bytes_);                              \
+    free((vec).v);                                                        \
+    (vec).v = p_;                                                         \
+    (vec).cap = (vec).n;                                                  \
+  } while (0)
+
+static void tree_to_arena(parser *P) {
+  ast_file *f = P->file;
+  for (int i = 0; i < f->submodels.n; i++) VEC_TO_ARENA(P, f->submodels.v[i]->body);
+  for (int i = 0; i < f->sections.n; i++) VEC_TO_ARENA(P, f->sections.v[i]->stmts);
+  VEC_TO_ARENA(P, f->submodels);
+  VEC_TO_ARENA(P, f->sections);
+  VEC_TO_ARENA(P, f->system);
+}
+
 ast_file *parse_source(const mp_source *src, int library, arena *a, mp_diags *d) {
   lex_result lx;
   lex_source(src, a, d, &lx);
@@ -1090,6 +1128,7 @@ ast_file *parse_source(const mp_source *src, int library, arena *a, mp_diags *d)
   P.file->src = src;
   P.file->title = lx.title;
   parse_file(&P);
+  tree_to_arena(&P);
   vec_free(P.decls);
   lex_result_free(&lx);
   return P.file;
