@@ -13,8 +13,8 @@ PREFIX  ?= /usr/local
 BUILD   ?= build
 OPT     ?= -O2 -g
 WARN    := -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wno-unused-parameter
-CFLAGS  += -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(WARN) $(SAN) -Iinclude -Isrc
-LDLIBS  += -lm
+CFLAGS  += -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(WARN) $(SAN) -Iinclude -Isrc -I/usr/include/suitesparse
+LDLIBS  += -lklu -lm
 
 LIB_SRC := $(wildcard src/*.c)
 LIB_OBJ := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)
@@ -51,12 +51,12 @@ test: $(BUILD)/mpsim $(UNIT_BIN) $(BUILD)/fuzz_replay
 asan:
 	$(MAKE) BUILD=build-asan OPT="-O1 -g" SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" test
 
-FUZZ_FLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -O1 -g -Iinclude -Isrc -fsanitize=fuzzer,address,undefined
+FUZZ_FLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -O1 -g -Iinclude -Isrc -I/usr/include/suitesparse -fsanitize=fuzzer,address,undefined
 fuzz: build-fuzz/fuzz_front
 
 build-fuzz/fuzz_front: tests/fuzz/fuzz_front.c $(LIB_SRC) $(wildcard src/*.h)
 	@mkdir -p build-fuzz
-	clang $(FUZZ_FLAGS) tests/fuzz/fuzz_front.c $(LIB_SRC) -lm -o $@
+	clang $(FUZZ_FLAGS) tests/fuzz/fuzz_front.c $(LIB_SRC) -lklu -lm -o $@
 
 install: $(BUILD)/mpsim $(BUILD)/libmpsim.a
 	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/include \

@@ -120,6 +120,9 @@ int main(int argc, char **argv) {
       mp_session_print_summary(s, stdout);
     } else if (strcmp(cmd, "params") == 0) {
       mp_session_print_params(s, stdout);
+    } else if (strcmp(cmd, "equations") == 0) {
+      status = mp_session_print_equations(s, stdout);
+      mp_session_print_diagnostics(s, stderr);
     } else {
       fprintf(stderr,
               "mpsim: '%s' is not supported yet: this version parses and elaborates models "

@@ -59,6 +59,10 @@ void mp_session_print_summary(const mp_session *s, FILE *f);
 /* `mpsim params`: each parameter with its value, unit and description. */
 void mp_session_print_params(const mp_session *s, FILE *f);
 
+/* `mpsim equations`: formulates the model and prints its equations as the course's tables.
+ * Returns MP_OK, or MP_MODEL_ERROR when the structure is wrong (reported in the diagnostics). */
+int mp_session_print_equations(mp_session *s, FILE *f);
+
 #ifdef __cplusplus
 }
 #endif

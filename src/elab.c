@@ -61,6 +61,7 @@ typedef struct pending_call {
   const uint8_t *kinds;     /* terminal kinds */
   int *actual_index;        /* node / signal declared for each actual (-1 for inputs) */
   int inst;                 /* index into the scope's children */
+  int started;              /* instantiated, or being instantiated */
 } pending_call;
 
 struct scope {
@@ -497,6 +498,8 @@ static void suggest(elab *E, scope *S, const char *name, strbuf *out) {
   if (best) sb_printf(out, "; did you mean '%s'?", best);
 }
 
+static void instantiate(elab *E, scope *S, pending_call *pc);
+
 /* Finds a possibly dotted name from S (instance.name). Reports and returns NULL when absent. */
 static entity *lookup(elab *E, scope *S, const char *name, mp_loc loc, scope **found_in) {
   const char *dot = strchr(name, '.');
@@ -530,6 +533,16 @@ static entity *lookup(elab *E, scope *S, const char *name, mp_loc loc, scope **f
     return NULL;
   }
   scope *child = S->children.v[e->index];
+  if (!child) {
+    /* instances are made after the scope's own statements; one named earlier is made now */
+    for (int i = 0; i < S->calls.n; i++)
+      if (S->calls.v[i].inst == e->index && !S->calls.v[i].started) {
+        int in_sys = E->in_system;
+        instantiate(E, S, &S->calls.v[i]);
+        E->in_system = in_sys;
+      }
+    child = S->children.v[e->index];
+  }
   if (!child) {
     diag_error(E->d, loc, "the instance '%s' could not be elaborated", head);
     return NULL;
@@ -1113,7 +1126,9 @@ static void declare_element(elab *E, scope *S, const ast_stmt *st) {
       return;
     }
     E->m->elems.v[ei].out = sig;
-    E->m->signals.v[sig].doc = st->doc;
+    /* the caller's documentation of a call's output wins over the body's */
+    m_signal *sg = &E->m->signals.v[sig];
+    if (!sg->doc.unit && !sg->doc.text) sg->doc = st->doc;
   }
   if (declare(E, S, st->name.name, ENT_ELEM, ei, st->name.loc) < 0) return;
   vec_push(S->elems, st);
@@ -1144,7 +1159,7 @@ static void declare_call(elab *E, scope *S, const ast_stmt *st) {
     return;
   }
   pending_call pc = {st, sub, wf, si->kinds, xcalloc((size_t)(sub->nterms ? sub->nterms : 1), sizeof(int)),
-                     S->children.n - 1};
+                     S->children.n - 1, 0};
   int ok = 1;
   for (int i = 0; i < sub->nterms; i++) {
     const ast_expr *a = st->actuals[i];
@@ -1233,7 +1248,6 @@ static void declare_scope(elab *E, scope *S, const ast_stmt *const *body, int n)
 
 /* ---- pass 2: resolution ------------------------------------------------------------------------- */
 
-static void instantiate(elab *E, scope *S, pending_call *pc);
 
 static void resolve_element(elab *E, scope *S, const ast_stmt *st, int ei) {
   m_elem *el = &E->m->elems.v[ei];
@@ -1314,6 +1328,8 @@ static void resolve_scope(elab *E, scope *S) {
 }
 
 static void instantiate(elab *E, scope *S, pending_call *pc) {
+  if (pc->started) return;
+  pc->started = 1;
   const ast_submodel *sub = pc->sub;
   const ast_stmt *st = pc->st;
   for (int i = 0; i < E->stack.n; i++)

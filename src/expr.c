@@ -939,6 +939,50 @@ static xnode *differentiate(dctx *c, xnode *e) {
   return r;
 }
 
+/* ---- substitution ---------------------------------------------------------------------------- */
+
+typedef struct sctx {
+  xpool *p;
+  xnode *(*map)(void *user, int var);
+  void *user;
+  idmap memo;
+} sctx;
+
+static xnode *subst(sctx *c, xnode *e) {
+  idval *known = idmap_get(&c->memo, e->id);
+  if (known) return known->node;
+  xnode *r = e;
+  if (e->kind == X_VAR) {
+    xnode *m = c->map(c->user, e->var);
+    if (m) r = m;
+  } else if (e->nargs) {
+    xnode *args[64];
+    xnode **a = e->nargs <= 64 ? args : xmalloc(sizeof(xnode *) * e->nargs);
+    int changed = 0;
+    for (int i = 0; i < e->nargs; i++) {
+      a[i] = subst(c, e->args[i]);
+      changed |= a[i] != e->args[i];
+    }
+    if (changed) {
+      if (e->kind == X_FN) r = x_fn(c->p, (xfn)e->fn, e->nargs, a);
+      else if (e->kind == X_UFN) r = x_ufn(c->p, e->u.ufn, e->u.order, a[0]);
+      else if (e->nargs == 1) r = x_un(c->p, (xkind)e->kind, a[0]);
+      else r = x_bin(c->p, (xkind)e->kind, a[0], a[1]);
+    }
+    if (a != args) free(a);
+  }
+  int added;
+  idmap_put(&c->memo, e->id, &added)->node = r;
+  return r;
+}
+
+xnode *x_subst(xpool *p, xnode *e, xnode *(*map)(void *user, int var), void *user) {
+  sctx c = {p, map, user, {0}};
+  xnode *r = subst(&c, e);
+  idmap_free(&c.memo);
+  return r;
+}
+
 xnode *x_diff(xpool *p, xnode *e, int var) {
   dctx c = {.p = p, .mode = D_VAR, .var = var};
   return differentiate(&c, e);

@@ -149,6 +149,10 @@ typedef struct xenv {
  * no derivative; then *bad_var is set to it (the caller names it in an error). */
 xnode *x_ddt(xpool *p, xnode *e, const xenv *env, int *bad_var);
 
+/* Replaces every variable v for which map(user, v) returns an expression by that expression
+ * (NULL keeps v), simplifying as it rebuilds. */
+xnode *x_subst(xpool *p, xnode *e, xnode *(*map)(void *user, int var), void *user);
+
 /* ---- evaluation --------------------------------------------------------------------------- */
 
 /* What an evaluation needs beyond the expression itself. */

@@ -154,9 +154,12 @@ static void sync(parser *P) {
   P->failed = 0;
 }
 
-static void end_stmt(parser *P) {
+/* Ends a statement at its ';'. Returns 1 when the statement had no error. */
+static int end_stmt(parser *P) {
   if (!P->failed) expect(P, T_SEMI, "';'");
-  if (P->failed) sync(P);
+  int ok = !P->failed;
+  if (!ok) sync(P);
+  return ok;
 }
 
 static void add_decl(parser *P, const token *t, ast_doc *doc) {
@@ -698,8 +701,7 @@ static ast_stmt *parse_system_stmt(parser *P) {
       }
     }
   }
-  end_stmt(P);
-  return s && !P->failed ? s : NULL;
+  return end_stmt(P) ? s : NULL;
 }
 
 /* ---- submodel definitions (language.md 4.2) -------------------------------------------------- */
@@ -996,8 +998,7 @@ static ast_astmt *parse_analysis_stmt(parser *P, ast_section *sec) {
     case AN_OUTPUT: parse_items(P, s, "an output item"); break;
     default: break; /* PZ, STEP, IMPULSE: nothing more */
   }
-  end_stmt(P);
-  return s;
+  return end_stmt(P) ? s : NULL;
 }
 
 /* ---- the file ----------------------------------------------------------------------------------- */

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "form.h"
 #include "model.h"
 #include "mpsim.h"
 
@@ -259,4 +260,13 @@ void mp_session_print_params(const mp_session *s, FILE *f) {
     fprintf(f, "%-*s  %-14s %-10s %s%s\n", w, p->name, num, p->doc.unit ? unit : "", p->doc.text ? p->doc.text : "",
             p->overridden ? " (set with -D)" : "");
   }
+}
+
+int mp_session_print_equations(mp_session *s, FILE *f) {
+  if (!s->model) return MP_MODEL_ERROR;
+  mp_system *sys = form_build(s->model, &s->d);
+  if (!sys) return MP_MODEL_ERROR;
+  form_print(sys, f);
+  form_free(sys);
+  return MP_OK;
 }

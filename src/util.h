@@ -30,7 +30,7 @@ void arena_free(arena *a);
 void *arena_alloc(arena *a, size_t n);           /* zeroed, aligned to 16 */
 char *arena_strdup(arena *a, const char *s);
 char *arena_strndup(arena *a, const char *s, size_t n);
-char *arena_printf(arena *a, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+char *arena_printf(arena *a, const char *fmt, ...) __attribute__((format(printf, 2, 3), nonnull(2)));
 
 /* ---- growable arrays: a struct with fields `T *v; int n, cap;` ------------------------- */
 
@@ -68,8 +68,8 @@ typedef struct strbuf {
 void sb_putc(strbuf *b, char c);
 void sb_puts(strbuf *b, const char *s);
 void sb_putn(strbuf *b, const char *s, size_t n);
-void sb_printf(strbuf *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-void sb_vprintf(strbuf *b, const char *fmt, va_list ap);
+void sb_printf(strbuf *b, const char *fmt, ...) __attribute__((format(printf, 2, 3), nonnull(2)));
+void sb_vprintf(strbuf *b, const char *fmt, va_list ap) __attribute__((nonnull(2)));
 const char *sb_str(strbuf *b);       /* never NULL; valid until the next write */
 char *sb_take(strbuf *b);            /* caller owns the result (free); the builder is reset */
 void sb_free(strbuf *b);
