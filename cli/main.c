@@ -70,8 +70,7 @@ int main(int argc, char **argv) {
     cmd = argv[i++];
   mp_session *s = mp_session_new();
   int status = MP_OK;
-  const char *outdir = NULL;
-  (void)outdir;
+  mp_run_options ro = {0};
   for (; i < argc; i++) {
     const char *a = argv[i];
     int has_value = i + 1 < argc;
@@ -92,11 +91,24 @@ int main(int argc, char **argv) {
       else mp_session_add_libdir(s, v);
     } else if (strcmp(a, "-o") == 0 || strcmp(a, "--plot") == 0 || strcmp(a, "--rtol") == 0 ||
                strcmp(a, "--atol") == 0) {
-      if (!has_value) status = usage_error("missing value after", a);
-      else if (strcmp(a, "-o") == 0) outdir = argv[++i];
-      else i++;
-    } else if (strcmp(a, "--dynast") == 0 || strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
-      /* accepted; used by the analyses */
+      if (!has_value) {
+        status = usage_error("missing value after", a);
+      } else if (strcmp(a, "-o") == 0) {
+        ro.outdir = argv[++i];
+      } else if (strcmp(a, "--plot") == 0) {
+        i++;
+        fprintf(stderr, "mpsim: --plot is not supported yet (plots come with a later release); ignored\n");
+      } else {
+        char *end;
+        double v = strtod(argv[++i], &end);
+        if (*end || !(v > 0)) status = usage_error("expected a positive number after", a);
+        else if (strcmp(a, "--rtol") == 0) ro.rtol = v;
+        else ro.atol = v;
+      }
+    } else if (strcmp(a, "--dynast") == 0) {
+      ro.dynast = 1;
+    } else if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
+      ro.quiet = 1;
     } else if (a[0] == '-' && a[1]) {
       status = usage_error("unknown option", a);
     } else if (!file) {
@@ -124,11 +136,9 @@ int main(int argc, char **argv) {
       status = mp_session_print_equations(s, stdout);
       mp_session_print_diagnostics(s, stderr);
     } else {
-      fprintf(stderr,
-              "mpsim: '%s' is not supported yet: this version parses and elaborates models "
-              "(mpsim check, mpsim params); the numerical analyses come in the next release\n",
-              cmd);
-      status = MP_NUM_ERROR;
+      status = mp_session_run(s, &ro, stdout);
+      fflush(stdout);
+      mp_session_print_diagnostics(s, stderr);
     }
   } else if (mp_session_error_count(s) > 0 && status == MP_MODEL_ERROR) {
     int n = mp_session_error_count(s);

@@ -49,9 +49,9 @@ int mp_session_load(mp_session *s, const char *path);
  * (its folder). */
 int mp_session_load_text(mp_session *s, const char *name, const char *text, size_t len);
 
-/* Diagnostics collected so far, in the form `file:line:col: error: ...` with the source line
- * and a caret. */
-void mp_session_print_diagnostics(const mp_session *s, FILE *f);
+/* Diagnostics collected since the last call, in the form `file:line:col: error: ...` with the
+ * source line and a caret. */
+void mp_session_print_diagnostics(mp_session *s, FILE *f);
 int mp_session_error_count(const mp_session *s);
 
 /* `mpsim check`: title, nodes, elements by type, signals, parameters, analyses. */
@@ -62,6 +62,19 @@ void mp_session_print_params(const mp_session *s, FILE *f);
 /* `mpsim equations`: formulates the model and prints its equations as the course's tables.
  * Returns MP_OK, or MP_MODEL_ERROR when the structure is wrong (reported in the diagnostics). */
 int mp_session_print_equations(mp_session *s, FILE *f);
+
+/* Options of `mpsim run`. */
+typedef struct mp_run_options {
+  const char *outdir;   /* -o DIR: CSV per analysis, JSON summary; NULL for none */
+  int dynast;           /* --dynast: also DIR/STEM.O */
+  int quiet;            /* --quiet */
+  double rtol, atol;    /* --rtol, --atol; 0 for the defaults */
+} mp_run_options;
+
+/* Runs every analysis section in file order, prints the tables to out and writes the files.
+ * Returns MP_OK, MP_MODEL_ERROR (structure), MP_NUM_ERROR (a numerical failure, or an analysis
+ * not supported yet; what was computed is written) or MP_USAGE_ERROR (files not writable). */
+int mp_session_run(mp_session *s, const mp_run_options *o, FILE *out);
 
 #ifdef __cplusplus
 }

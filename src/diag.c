@@ -110,6 +110,11 @@ static void print_one(const mp_diag *g, FILE *f) {
   fputs("^\n", f);
 }
 
+int diag_print_from(const mp_diags *d, int from, FILE *f) {
+  for (int i = from; i < d->list.n; i++) print_one(&d->list.v[i], f);
+  return d->list.n;
+}
+
 void diag_print(const mp_diags *d, FILE *f) {
   for (int i = 0; i < d->list.n; i++) print_one(&d->list.v[i], f);
   if (d->suppressed)

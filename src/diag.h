@@ -58,5 +58,7 @@ int diag_full(const mp_diags *d);
 
 /* Prints every record in order, with source line and caret where the location has a source. */
 void diag_print(const mp_diags *d, FILE *f);
+/* Prints the records from index `from` on; returns the new count (for the next call). */
+int diag_print_from(const mp_diags *d, int from, FILE *f);
 
 #endif

@@ -7,6 +7,7 @@
 
 #include "form.h"
 #include "model.h"
+#include "run.h"
 #include "mpsim.h"
 
 struct mp_session {
@@ -18,6 +19,8 @@ struct mp_session {
   ast_file *ast;
   mp_model *model;
   const char *path;
+  elab_opts eopts;
+  int printed;   /* diagnostics already printed */
 };
 
 mp_session *mp_session_new(void) {
@@ -77,14 +80,15 @@ static int load_source(mp_session *s, mp_source *src) {
   if (s->d.nerrors) return status_of_errors(s);
   s->ast = parse_source(src, 0, &s->a, &s->d);
   if (s->d.nerrors) return MP_MODEL_ERROR;
-  elab_opts o = {0};
-  o.ndefines = s->def_names.n;
-  o.define_names = s->def_names.v;
-  o.define_values = s->def_values.v;
-  o.nlibdirs = s->libdirs.n;
-  o.libdirs = s->libdirs.v;
-  o.mpsim_path = getenv("MPSIM_PATH");
-  s->model = elab_model(s->ast, &o, &s->d);
+  elab_opts *o = &s->eopts;
+  memset(o, 0, sizeof *o);
+  o->ndefines = s->def_names.n;
+  o->define_names = s->def_names.v;
+  o->define_values = s->def_values.v;
+  o->nlibdirs = s->libdirs.n;
+  o->libdirs = s->libdirs.v;
+  o->mpsim_path = getenv("MPSIM_PATH");
+  s->model = elab_model(s->ast, o, &s->d);
   if (!s->model) return status_of_errors(s);
   return MP_OK;
 }
@@ -105,7 +109,13 @@ int mp_session_load_text(mp_session *s, const char *name, const char *text, size
   return load_source(s, diag_add_source(&s->d, name, text, len));
 }
 
-void mp_session_print_diagnostics(const mp_session *s, FILE *f) { diag_print(&s->d, f); }
+void mp_session_print_diagnostics(mp_session *s, FILE *f) {
+  s->printed = diag_print_from(&s->d, s->printed, f);
+  if (s->d.suppressed && s->printed == s->d.list.n && s->d.nerrors >= DIAG_MAX_ERRORS) {
+    fprintf(f, "mpsim: %d more error%s not shown\n", s->d.suppressed, s->d.suppressed == 1 ? "" : "s");
+    s->d.suppressed = 0;
+  }
+}
 int mp_session_error_count(const mp_session *s) { return s->d.nerrors + s->d.suppressed; }
 
 /* ---- summary ------------------------------------------------------------------------------------ */
@@ -269,4 +279,10 @@ int mp_session_print_equations(mp_session *s, FILE *f) {
   form_print(sys, f);
   form_free(sys);
   return MP_OK;
+}
+
+int mp_session_run(mp_session *s, const mp_run_options *o, FILE *out) {
+  if (!s->model) return MP_MODEL_ERROR;
+  run_input in = {s->ast, &s->eopts, s->model, o->outdir, o->dynast, o->quiet, o->rtol, o->atol};
+  return run_model(&in, &s->d, out);
 }

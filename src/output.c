@@ -1,0 +1,483 @@
+/* output.c — the result tables (results.h) and their writers: the console table, one CSV per
+ * analysis, the JSON summary and the classic DYNAST .O file (analyses.md section 4).
+ *
+ * Every file goes to a temporary name in its destination folder and is renamed over the target
+ * only once it is complete, so a reader (the case checker, a plotting script) never sees half a
+ * file; on any error the temporary file is removed and errno tells why.
+ */
+#include "results.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+/* ---- tables ---------------------------------------------------------------------------------- */
+
+/* kind is kept as given: callers pass string literals ("tr", "dc", ...). */
+mp_table *table_new(int section, const char *kind, const char *label) {
+  mp_table *t = xcalloc(1, sizeof *t);
+  t->section = section;
+  t->kind = kind;
+  t->label = label ? xstrdup(label) : NULL;
+  return t;
+}
+
+void table_add_col(mp_table *t, const char *text, const char *unit) {
+  mp_column c = {xstrdup(text ? text : ""), unit && *unit ? xstrdup(unit) : NULL};
+  vec_push(t->cols, c);
+}
+
+void table_add_row(mp_table *t, const double *row) {
+  for (int i = 0; i < t->cols.n; i++) vec_push(t->data, row[i]);
+}
+
+int table_rows(const mp_table *t) { return t->cols.n ? t->data.n / t->cols.n : 0; }
+
+static void table_free(mp_table *t) {
+  if (!t) return;
+  for (int i = 0; i < t->cols.n; i++) {
+    free(t->cols.v[i].text);
+    free(t->cols.v[i].unit);
+  }
+  vec_free(t->cols);
+  vec_free(t->data);
+  free(t->label);
+  free(t->message);
+  free(t);
+}
+
+/* Frees what r owns (strings, parameters, tables) but not r itself, which callers may keep on
+ * the stack or inside another struct; r is left empty and reusable. */
+void results_free(mp_results *r) {
+  if (!r) return;
+  for (int i = 0; i < r->params.n; i++) {
+    free(r->params.v[i].name);
+    free(r->params.v[i].unit);
+    free(r->params.v[i].desc);
+  }
+  vec_free(r->params);
+  for (int i = 0; i < r->tables.n; i++) table_free(r->tables.v[i]);
+  vec_free(r->tables);
+  free(r->title);
+  free(r->stem);
+  r->title = r->stem = NULL;
+}
+
+/* ---- formatting helpers ---------------------------------------------------------------------- */
+
+/* %.*g, but with fixed spellings of the non-finite values: glibc would write "-nan" for a NaN
+ * with the sign bit set, which means nothing to a reader. */
+static void fmt_g(char *buf, size_t size, int prec, double v) {
+  if (isnan(v))
+    snprintf(buf, size, "nan");
+  else if (isinf(v))
+    snprintf(buf, size, v > 0 ? "inf" : "-inf");
+  else
+    snprintf(buf, size, "%.*g", prec, v);
+}
+
+/* "text [unit]", or the bare text when the unit is unknown. */
+static void header_text(strbuf *b, const mp_column *c) {
+  sb_puts(b, c->text);
+  if (c->unit) sb_printf(b, " [%s]", c->unit);
+}
+
+/* Display width of UTF-8 text: one per code point, so units like "°" still line up. */
+static int text_width(const char *s) {
+  int w = 0;
+  for (; *s; s++)
+    if (((unsigned char)*s & 0xC0) != 0x80) w++;
+  return w;
+}
+
+static char *path_join(const char *dir, const char *name) {
+  if (!dir || !*dir) return xstrdup(name);
+  strbuf b = {0};
+  sb_puts(&b, dir);
+  if (dir[strlen(dir) - 1] != '/') sb_putc(&b, '/');
+  sb_puts(&b, name);
+  return sb_take(&b);
+}
+
+/* The CSV file name of a table, without folder: the JSON summary names it too. */
+static char *csv_name(const mp_results *r, const mp_table *t) {
+  strbuf b = {0};
+  sb_printf(&b, "%s.%d.%s.csv", r->stem, t->section, t->kind);
+  return sb_take(&b);
+}
+
+/* ---- atomic files ---------------------------------------------------------------------------- */
+
+typedef struct out_file {
+  FILE *f;
+  char *tmp, *final;
+} out_file;
+
+/* Creates DIR/.NAME.tmpXXXXXX; the leading dot keeps it out of globs like *.csv meanwhile. */
+static int of_open(out_file *o, const char *dir, const char *name) {
+  strbuf b = {0};
+  sb_printf(&b, ".%s.tmpXXXXXX", name);
+  o->final = path_join(dir, name);
+  o->tmp = path_join(dir, sb_str(&b));
+  sb_free(&b);
+  o->f = NULL;
+  int fd = mkstemp(o->tmp);
+  if (fd >= 0) {
+    /* mkstemp makes the file 0600; a result file should be as readable as any other the user
+     * creates. umask can only be read by setting it, so set it back at once. */
+    mode_t mask = umask(0);
+    umask(mask);
+    fchmod(fd, 0666 & ~mask);
+    o->f = fdopen(fd, "w");
+    if (!o->f) {
+      int err = errno;
+      close(fd);
+      unlink(o->tmp);
+      errno = err;
+    }
+  }
+  if (!o->f) {
+    int err = errno;
+    free(o->tmp);
+    free(o->final);
+    errno = err;
+    return -1;
+  }
+  /* cleared so that of_close can tell which error a failed write left behind */
+  errno = 0;
+  return 0;
+}
+
+/* Closes the temporary file and renames it over the target, or removes it when anything went
+ * wrong. Returns 0, or -1 with errno set. */
+static int of_close(out_file *o, char **path_out) {
+  int err = 0;
+  if (ferror(o->f)) err = errno ? errno : EIO;
+  if (fclose(o->f) != 0 && !err) err = errno ? errno : EIO;
+  if (!err && rename(o->tmp, o->final) != 0) err = errno;
+  if (err) unlink(o->tmp);
+  free(o->tmp);
+  if (err || !path_out)
+    free(o->final);
+  else
+    *path_out = o->final;
+  errno = err;
+  return err ? -1 : 0;
+}
+
+/* ---- console --------------------------------------------------------------------------------- */
+
+static void print_heading(FILE *f, const mp_results *r, const mp_table *t) {
+  if (r && r->title && *r->title) fprintf(f, "%s — ", r->title);
+  fprintf(f, "%d. %s", t->section, t->label ? t->label : t->kind);
+  if (t->failed) {
+    fputs(" — stopped early", f);
+    if (t->message) fprintf(f, ": %s", t->message);
+  }
+  fputc('\n', f);
+}
+
+/* Writes s right-aligned in w display columns, preceded by the column gap unless first. */
+static void print_cell(FILE *f, const char *s, int w, int first) {
+  if (!first) fputs("  ", f);
+  fprintf(f, "%*s%s", w - text_width(s) > 0 ? w - text_width(s) : 0, "", s);
+}
+
+void out_print_table(FILE *f, const mp_results *r, const mp_table *t) {
+  print_heading(f, r, t);
+  int nc = t->cols.n, nr = table_rows(t);
+  if (nc == 0 || nr == 0) {
+    fputs("(no rows)\n", f);
+    return;
+  }
+  /* one pass to size the columns, one to print: the widest of header and numbers wins */
+  int *w = xcalloc((size_t)nc, sizeof *w);
+  char **head = xcalloc((size_t)nc, sizeof *head);
+  char num[32];
+  for (int j = 0; j < nc; j++) {
+    strbuf b = {0};
+    header_text(&b, &t->cols.v[j]);
+    head[j] = sb_take(&b);
+    w[j] = text_width(head[j]);
+  }
+  for (int i = 0; i < nr; i++)
+    for (int j = 0; j < nc; j++) {
+      fmt_g(num, sizeof num, 6, t->data.v[(size_t)i * nc + j]);
+      if ((int)strlen(num) > w[j]) w[j] = (int)strlen(num);
+    }
+  for (int j = 0; j < nc; j++) print_cell(f, head[j], w[j], j == 0);
+  fputc('\n', f);
+  for (int i = 0; i < nr; i++) {
+    for (int j = 0; j < nc; j++) {
+      fmt_g(num, sizeof num, 6, t->data.v[(size_t)i * nc + j]);
+      print_cell(f, num, w[j], j == 0);
+    }
+    fputc('\n', f);
+  }
+  for (int j = 0; j < nc; j++) free(head[j]);
+  free(head);
+  free(w);
+}
+
+/* ---- CSV ------------------------------------------------------------------------------------- */
+
+/* RFC 4180: a field holding a separator, quote or line break is quoted, quotes doubled. A field
+ * starting with '#' is quoted too, since readers (the case checker) skip lines starting so. */
+static void csv_field(FILE *f, const char *s) {
+  if (!strpbrk(s, ",\"\r\n") && s[0] != '#') {
+    fputs(s, f);
+    return;
+  }
+  fputc('"', f);
+  for (; *s; s++) {
+    if (*s == '"') fputc('"', f);
+    fputc(*s, f);
+  }
+  fputc('"', f);
+}
+
+static void csv_body(FILE *f, const mp_table *t) {
+  int nc = t->cols.n, nr = table_rows(t);
+  if (nc == 0) return;
+  strbuf b = {0};
+  for (int j = 0; j < nc; j++) {
+    b.len = 0;
+    header_text(&b, &t->cols.v[j]);
+    if (j) fputc(',', f);
+    csv_field(f, sb_str(&b));
+  }
+  fputc('\n', f);
+  sb_free(&b);
+  char num[40];
+  for (int i = 0; i < nr; i++) {
+    for (int j = 0; j < nc; j++) {
+      fmt_g(num, sizeof num, 12, t->data.v[(size_t)i * nc + j]);
+      if (j) fputc(',', f);
+      fputs(num, f);
+    }
+    fputc('\n', f);
+  }
+}
+
+int out_write_csv(const char *dir, const mp_results *r, const mp_table *t, char **path_out) {
+  if (path_out) *path_out = NULL;
+  char *name = csv_name(r, t);
+  out_file o;
+  int st = of_open(&o, dir, name);
+  free(name);
+  if (st) return -1;
+  csv_body(o.f, t);
+  return of_close(&o, path_out);
+}
+
+/* ---- JSON ------------------------------------------------------------------------------------ */
+
+/* Length of the valid UTF-8 sequence at p (2 to 4), or 1 for ASCII and for a byte that does not
+ * start one (overlong forms and surrogates included). The NUL terminator fails every
+ * continuation test, so this never reads past the string. */
+static size_t utf8_len(const unsigned char *p) {
+  unsigned c = p[0], lo = 0x80, hi = 0xBF;
+  size_t n;
+  if (c >= 0xC2 && c <= 0xDF) {
+    n = 2;
+  } else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3;
+    if (c == 0xE0) lo = 0xA0;
+    if (c == 0xED) hi = 0x9F;
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4;
+    if (c == 0xF0) lo = 0x90;
+    if (c == 0xF4) hi = 0x8F;
+  } else {
+    return 1;
+  }
+  if (p[1] < lo || p[1] > hi) return 1;
+  for (size_t i = 2; i < n; i++)
+    if ((p[i] & 0xC0) != 0x80) return 1;
+  return n;
+}
+
+/* A JSON string, or null for NULL. JSON must be UTF-8, but problem files from the course may be
+ * in Latin-1: a byte that is not part of valid UTF-8 is read as the Latin-1 character. */
+static void json_str(FILE *f, const char *s) {
+  if (!s) {
+    fputs("null", f);
+    return;
+  }
+  fputc('"', f);
+  const unsigned char *p = (const unsigned char *)s;
+  while (*p) {
+    size_t n = utf8_len(p);
+    if (n > 1) {
+      fwrite(p, 1, n, f);
+      p += n;
+      continue;
+    }
+    unsigned c = *p++;
+    if (c == '"' || c == '\\')
+      fprintf(f, "\\%c", (int)c);
+    else if (c < 0x20 || c >= 0x80)
+      fprintf(f, "\\u%04x", c);
+    else
+      fputc((int)c, f);
+  }
+  fputc('"', f);
+}
+
+/* The shortest form that reads back as the same double (JSON has no NaN or infinity). */
+static void json_num(FILE *f, double v) {
+  char b[40];
+  if (!isfinite(v)) {
+    fputs("null", f);
+    return;
+  }
+  fmt_num(b, sizeof b, v);
+  fputs(b, f);
+}
+
+static void json_params(FILE *f, const mp_results *r) {
+  fputs("  \"parameters\": [", f);
+  for (int i = 0; i < r->params.n; i++) {
+    const mp_param_info *p = &r->params.v[i];
+    fputs(i ? ",\n    {\"name\": " : "\n    {\"name\": ", f);
+    json_str(f, p->name);
+    fputs(", \"value\": ", f);
+    json_num(f, p->value);
+    fputs(", \"unit\": ", f);
+    json_str(f, p->unit);
+    fputs(", \"description\": ", f);
+    json_str(f, p->desc);
+    fputc('}', f);
+  }
+  fputs(r->params.n ? "\n  ],\n" : "],\n", f);
+}
+
+static void json_stats(FILE *f, const mp_stats *s) {
+  fprintf(f,
+          "      \"statistics\": {\"steps\": %ld, \"rejected_steps\": %ld, \"newton_iterations\": %ld, "
+          "\"lu_factorisations\": %ld, \"residual_evaluations\": %ld, \"events\": %ld, "
+          "\"wall_time_s\": ",
+          s->steps, s->rejected, s->newton_iters, s->factorizations, s->residuals, s->events);
+  json_num(f, s->wall_seconds);
+  fputs("}\n", f);
+}
+
+static void json_table(FILE *f, const mp_results *r, const mp_table *t) {
+  fprintf(f, "    {\n      \"section\": %d,\n      \"kind\": ", t->section);
+  json_str(f, t->kind);
+  fputs(",\n      \"label\": ", f);
+  json_str(f, t->label);
+  char *name = csv_name(r, t);
+  fputs(",\n      \"file\": ", f);
+  json_str(f, name);
+  free(name);
+  /* columns are the item texts (what a reader looks up), their units alongside */
+  fputs(",\n      \"columns\": [", f);
+  for (int j = 0; j < t->cols.n; j++) {
+    if (j) fputs(", ", f);
+    json_str(f, t->cols.v[j].text);
+  }
+  fputs("],\n      \"units\": [", f);
+  for (int j = 0; j < t->cols.n; j++) {
+    if (j) fputs(", ", f);
+    json_str(f, t->cols.v[j].unit);
+  }
+  fprintf(f, "],\n      \"rows\": %d,\n      \"failed\": %s,\n      \"message\": ", table_rows(t),
+          t->failed ? "true" : "false");
+  json_str(f, t->message);
+  fputs(",\n", f);
+  json_stats(f, &t->stats);
+  fputs("    }", f);
+}
+
+int out_write_json(const char *dir, const mp_results *r, char **path_out) {
+  if (path_out) *path_out = NULL;
+  strbuf b = {0};
+  sb_printf(&b, "%s.json", r->stem);
+  out_file o;
+  int st = of_open(&o, dir, sb_str(&b));
+  sb_free(&b);
+  if (st) return -1;
+  FILE *f = o.f;
+  fputs("{\n  \"title\": ", f);
+  json_str(f, r->title);
+  fputs(",\n  \"file_stem\": ", f);
+  json_str(f, r->stem);
+  fputs(",\n", f);
+  json_params(f, r);
+  fputs("  \"analyses\": [", f);
+  for (int i = 0; i < r->tables.n; i++) {
+    fputs(i ? ",\n" : "\n", f);
+    json_table(f, r, r->tables.v[i]);
+  }
+  fputs(r->tables.n ? "\n  ]\n}\n" : "]\n}\n", f);
+  return of_close(&o, path_out);
+}
+
+/* ---- DYNAST .O ------------------------------------------------------------------------------- */
+
+enum { DYNAST_WIDTH = 14 }; /* " 3.500000E+000": sign or space, 8 mantissa chars, E, 4 */
+
+/* v as DYNAST writes it: " 3.500000E+000", "-9.810000E-001". printf's %E gives at least two
+ * exponent digits, so the exponent is taken from its output (after rounding, 9.9999999 ->
+ * 1.000000E+001) and rewritten with three. buf holds at least 32 chars. */
+static void fmt_dynast(double v, char *buf) {
+  if (!isfinite(v)) {
+    snprintf(buf, 32, "%*s", DYNAST_WIDTH, isnan(v) ? "nan" : v > 0 ? "inf" : "-inf");
+    return;
+  }
+  if (v == 0) v = 0; /* -0 prints as 0: a sign only for negative numbers */
+  char tmp[32];
+  snprintf(tmp, sizeof tmp, "%.6E", v);
+  const char *e = strchr(tmp, 'E');
+  size_t m = (size_t)(e - tmp); /* "-9.810000": at most 9 chars */
+  char *o = buf;
+  if (v >= 0) *o++ = ' ';
+  memcpy(o, tmp, m);
+  snprintf(o + m, 16, "E%+04d", atoi(e + 1));
+}
+
+/* The title goes on one line: the file is read line by line. */
+static void dynast_title(FILE *f, const mp_results *r) {
+  const char *s = r->title && *r->title ? r->title : r->stem;
+  for (; *s; s++) fputc(*s == '\n' || *s == '\r' ? ' ' : *s, f);
+  fputc('\n', f);
+}
+
+static void dynast_table(FILE *f, const mp_table *t) {
+  int nc = t->cols.n, nr = table_rows(t);
+  if (nc == 0) return;
+  /* header texts right-aligned over their numbers, so the file reads as a table */
+  for (int j = 0; j < nc; j++) {
+    const char *s = t->cols.v[j].text;
+    int pad = DYNAST_WIDTH - text_width(s);
+    fprintf(f, "%s%*s%s", j ? " " : "", pad > 0 ? pad : 0, "", s);
+  }
+  fputc('\n', f);
+  char num[32];
+  for (int i = 0; i < nr; i++) {
+    for (int j = 0; j < nc; j++) {
+      fmt_dynast(t->data.v[(size_t)i * nc + j], num);
+      if (j) fputc(' ', f);
+      fputs(num, f);
+    }
+    fputc('\n', f);
+  }
+}
+
+int out_write_dynast(const char *dir, const mp_results *r, char **path_out) {
+  if (path_out) *path_out = NULL;
+  strbuf b = {0};
+  sb_printf(&b, "%s.O", r->stem);
+  out_file o;
+  int st = of_open(&o, dir, sb_str(&b));
+  sb_free(&b);
+  if (st) return -1;
+  dynast_title(o.f, r);
+  for (int i = 0; i < r->tables.n; i++) dynast_table(o.f, r->tables.v[i]);
+  return of_close(&o, path_out);
+}
