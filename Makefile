@@ -25,9 +25,11 @@ UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 
 all: $(BUILD)/mpsim
 
+Q ?= @
 $(BUILD)/obj/%.o: src/%.c $(wildcard src/*.h) include/mpsim.h
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -c $< -o $@
+	@echo "  CC    $<"
+	$(Q)$(CC) $(CFLAGS) -c $< -o $@
 
 $(BUILD)/libmpsim.a: $(LIB_OBJ)
 	@rm -f $@

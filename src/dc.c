@@ -295,6 +295,7 @@ int dc_solve(mp_run *run, double t, double *x, mp_stats *st, char **msg) {
   mp_system *s = run->s;
   dcsys_build(&D, s, run->d, run->quiet);
   int n = D.n, bad_col = -1, status;
+  form_prime_defs(s, t, x);
   memcpy(D.x0, x, sizeof(double) * (size_t)n);
   double *start = xmalloc(sizeof(double) * (size_t)(n + 1));
   memcpy(start, x, sizeof(double) * (size_t)n);

@@ -952,3 +952,19 @@ void form_print(const mp_system *s, FILE *f) {
   }
   sb_free(&sb);
 }
+
+void form_prime_defs(mp_system *s, double t, double *x) {
+  const mp_model *m = s->m;
+  /* definitions may read each other: a few passes settle any order */
+  for (int pass = 0; pass < 4; pass++) {
+    form_set(s, t, x, NULL);
+    s->vals[s->src_var] = 1;
+    xeval ev = {s->vals, t, NULL, NULL};
+    for (int k = 0; k < s->n; k++) {
+      if (s->eqs[k].kind != FEQ_DEF) continue;
+      int v = s->unk_var[k];
+      double val = x_eval(s->pool, m->defs.v[m->vars.v[v].index].x, &ev);
+      if (isfinite(val)) x[k] = s->vals[v] = val;
+    }
+  }
+}

@@ -78,6 +78,10 @@ int form_eval(mp_system *s, double t, const double *x, const double *xd, double 
 /* Evaluates the output definitions for the current vals (after form_eval or form_set). */
 void form_eval_outdefs(mp_system *s, double t);
 
+/* Sets the unknowns that stand for definitions to their bodies' values at (t, x): a start for
+ * Newton's method that does not begin from a meaningless zero. */
+void form_prime_defs(mp_system *s, double t, double *x);
+
 /* Names for messages: "node Ay", "element 'DRIVER' (E)", ... */
 void form_eq_name(const mp_system *s, int eq, strbuf *sb);
 

@@ -287,8 +287,8 @@ static int cb_solve(void *user, double *b) {
 /* Consistent values at the right limit of t from x0: one implicit Euler step of length h solved
  * for the derivatives y. States keep x0 unless the step moves them (a forced jump). Returns 0,
  * or 1 with *msg. jumped[k] is set for states that jumped. */
-static int consistent(tctx *c, double t, double h, const double *x0, double *xc, double *y, unsigned char *jumped,
-                      double rtol, double atol, mp_stats *st, char **msg) {
+static int consistent_at(tctx *c, double t, double h, const double *x0, double *xc, double *y,
+                         unsigned char *jumped, double rtol, double atol, mp_stats *st, char **msg, int depth) {
   mp_system *s = c->s;
   int n = c->n;
   double *x = xmalloc(sizeof(double) * (size_t)(n + 1)), *r = xmalloc(sizeof(double) * (size_t)(n + 1));
@@ -336,15 +336,35 @@ static int consistent(tctx *c, double t, double h, const double *x0, double *xc,
     free(r);
     return 1;
   }
+  int any_jump = 0;
   for (int i = 0; i < n; i++) {
+    /* smooth motion moves a state by h*x', tiny for h = 1e-9 of the run; a jump moves it by a
+     * finite amount whatever h is (and on the second pass nothing jumps any more) */
     double moved = h * y[i];
-    int jump = !s->differential[i] || fabs(moved) > rtol * fabs(x0[i]) + atol;
+    int jump = !s->differential[i] ||
+               (depth == 0 && fabs(moved) > 1e-6 * (fabs(x0[i]) + fabs(x0[i] + moved)) + 1e3 * atol);
     xc[i] = jump ? x0[i] + moved : x0[i];
+    if (s->differential[i] && jump) any_jump = 1;
     if (jumped) jumped[i] = s->differential[i] && jump;
+    /* what moved an algebraic unknown or a jumping state is a jump over h, not a derivative */
+    if (jump) y[i] = 0;
   }
   free(x);
   free(r);
+  if (any_jump && depth == 0) {
+    /* the states jumped: their derivatives come from a second step after the jump */
+    double *xs = xmalloc(sizeof(double) * (size_t)(n + 1));
+    memcpy(xs, xc, sizeof(double) * (size_t)n);
+    int rc = consistent_at(c, t, h, xs, xc, y, NULL, rtol, atol, st, msg, 1);
+    free(xs);
+    return rc;
+  }
   return 0;
+}
+
+static int consistent(tctx *c, double t, double h, const double *x0, double *xc, double *y, unsigned char *jumped,
+                      double rtol, double atol, mp_stats *st, char **msg) {
+  return consistent_at(c, t, h, x0, xc, y, jumped, rtol, atol, st, msg, 0);
 }
 
 static void add_row(mp_table *t, mp_system *s, item_prog *ip, double time, double teval, const double *x,
@@ -446,6 +466,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
     mode_prev = xcalloc((size_t)S.modes.n, sizeof(double));
   }
 
+  form_prime_defs(s, t0, x0);
   /* consistent start (the right limit when a breakpoint sits at t0) */
   double h_init = 1e-9 * T;
   int ib = 0;
