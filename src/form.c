@@ -541,6 +541,21 @@ static void order_outdef(builder *B, int d, unsigned char *state, int depth) {
   s->outdef_prog[s->nouts_def++] = xprog_compile(B->p, 1, &body);
 }
 
+/* Where an unknown's variable was declared, for messages. */
+static mp_loc unknown_loc(const mp_model *m, int var) {
+  mp_loc none = {NULL, 0, 0};
+  if (var < 0 || var >= m->vars.n) return none;
+  const m_var *v = &m->vars.v[var];
+  switch (v->kind) {
+    case MV_NODE_V: return m->nodes.v[v->index].loc;
+    case MV_ELEM_I: case MV_ELEM_I2: return m->elems.v[v->index].loc;
+    case MV_SIGNAL: return m->signals.v[v->index].loc;
+    case MV_SYSVAR: return m->sysvars.v[v->index].loc;
+    case MV_DEF: return m->defs.v[v->index].loc;
+    default: return none;
+  }
+}
+
 /* ---- entry ------------------------------------------------------------------------------------------- */
 
 mp_system *form_build(const mp_model *m, mp_diags *d) {
@@ -718,7 +733,15 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
       shown = 0;
       for (int c = 0; c < n; c++)
         if (row_of[c] < 0 && shown++ < 5) sb_printf(&unk, "%s%s", unk.len ? ", " : "", s->unk_name[c]);
-      diag_error(d, s->eq_loc[first], "the equations are structurally singular: %d unknown%s (%s) that no equation "
+      int firstc = -1;
+      for (int c2 = 0; c2 < n; c2++)
+        if (row_of[c2] < 0) {
+          firstc = c2;
+          break;
+        }
+      mp_loc at = firstc >= 0 ? unknown_loc(m, s->unk_var[firstc]) : s->eq_loc[first];
+      if (!at.line) at = s->eq_loc[first];
+      diag_error(d, at, "the equations are structurally singular: %d unknown%s (%s) that no equation "
                  "determines, and equations (%s) that determine nothing new", n - matched, n - matched == 1 ? "" : "s",
                  sb_str(&unk), sb_str(&eqs));
       sb_free(&eqs);

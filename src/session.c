@@ -90,6 +90,14 @@ static int load_source(mp_session *s, mp_source *src) {
   o->mpsim_path = getenv("MPSIM_PATH");
   s->model = elab_model(s->ast, o, &s->d);
   if (!s->model) return status_of_errors(s);
+  /* the structural checks of the formulation belong to "is the model right" too */
+  mp_system *sys = form_build(s->model, &s->d);
+  if (!sys) {
+    model_free(s->model);
+    s->model = NULL;
+    return MP_MODEL_ERROR;
+  }
+  form_free(sys);
   return MP_OK;
 }
 

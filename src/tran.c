@@ -505,6 +505,14 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
     if (rc < 0) {
       strbuf sb = {0};
       sb_printf(&sb, "the transient stopped at time %.10g: %s", bdf_t(b), bdf_reason(rc));
+      if (modes) {
+        /* most likely a switching function of the solution flipped inside the step */
+        strbuf ex = {0};
+        x_print(s->pool, S.mode_src.v[0], &ex, model_xname, (void *)m);
+        sb_printf(&sb, "; the model has switching functions of the solution ('%s'%s), which need state-event "
+                  "handling that this version does not have yet", sb_str(&ex), modes->n > 1 ? ", ..." : "");
+        sb_free(&ex);
+      }
       msg = sb_take(&sb);
       status = 1;
       break;

@@ -104,6 +104,27 @@ for f in tests/cases/*.dyn; do
   fi
 done
 
+# ---- the course cases: numbers against their .check files ----------------------------------------
+
+grep -v '^#' tests/cases/numeric.list | while read -r c kinds; do
+  [ -n "$c" ] || continue
+  run python3 tests/tools/check_case.py "tests/cases/$c.dyn" --mpsim "$MPSIM" --kinds "$kinds" --timeout 60
+  summary=$(tail -n 1 "$OUT")
+  if [ "$rc" -eq 0 ]; then
+    echo "pass numbers $c ($summary)" >>"$tmp/numbers"
+  else
+    echo "FAIL numbers $c: $summary; $(grep -m 3 -E '^(FAIL|#)' "$OUT" | tr '\n' ' ')" >>"$tmp/numbers"
+  fi
+done
+if [ -f "$tmp/numbers" ]; then
+  while IFS= read -r line; do
+    case $line in
+      pass*) pass "${line#pass }"; printf '  %s\n' "${line#pass }" ;;
+      *) fail "${line#FAIL }" "checks failed" ;;
+    esac
+  done <"$tmp/numbers"
+fi
+
 # ---- the bad-input corpus: status, line and message of the first error ----------------------------
 
 for f in tests/bad/*.dyn; do
