@@ -991,3 +991,36 @@ void form_prime_defs(mp_system *s, double t, double *x) {
     }
   }
 }
+
+void form_jac_split(mp_system *s, double t, const double *x, const double *xd, double *G, double *C) {
+  form_set(s, t, x, xd);
+  s->vals[s->src_var] = 1;
+  xeval ev = {s->vals, t, NULL, NULL};
+  xprog_eval(s->prog, &ev, s->out);
+  memset(G, 0, sizeof(double) * (size_t)s->nnz);
+  memset(C, 0, sizeof(double) * (size_t)s->nnz);
+  const double *pv = s->out + s->n;
+  for (int k = 0; k < s->npart; k++) {
+    if (s->part_deriv[k]) C[s->part_pos[k]] += pv[k];
+    else G[s->part_pos[k]] += pv[k];
+  }
+}
+
+int form_input_vector(const mp_system *s, int elem, double *B) {
+  const mp_model *m = s->m;
+  memset(B, 0, sizeof(double) * (size_t)s->n);
+  if (elem < 0 || elem >= m->elems.n) return -1;
+  const m_elem *e = &m->elems.v[elem];
+  if (e->type != EL_E && e->type != EL_J) return -1;
+  int iu = s->var_unk[e->i];
+  if (iu >= 0) {
+    /* the constitutive row of the source: V - u = 0, or I - u = 0 */
+    for (int i = 0; i < s->n; i++)
+      if ((s->eqs[i].kind == FEQ_ELEM) && s->eqs[i].index == elem) B[i] = -1;
+    return 0;
+  }
+  /* a J whose through variable is no unknown: u leaves its first node and enters its second */
+  if (e->n[0]) B[s->var_unk[m->nodes.v[e->n[0]].v]] += 1;
+  if (e->n[1]) B[s->var_unk[m->nodes.v[e->n[1]].v]] -= 1;
+  return 0;
+}

@@ -78,6 +78,14 @@ int form_eval(mp_system *s, double t, const double *x, const double *xd, double 
 /* Evaluates the output definitions for the current vals (after form_eval or form_set). */
 void form_eval_outdefs(mp_system *s, double t);
 
+/* The two halves of the Jacobian at (t, x, xd), on the CSC pattern of s: G = dF/dx, C = dF/dx'
+ * (arrays of s->nnz values). With them a linearised system reads G*X + s*C*X = -B*U. */
+void form_jac_split(mp_system *s, double t, const double *x, const double *xd, double *G, double *C);
+/* B = dF/du for the value u of the independent source element `elem` (E or J): the column that a
+ * unit excitation of the source adds to the equations (dense, s->n values). Returns 0, or -1
+ * when elem is not an E or J element. */
+int form_input_vector(const mp_system *s, int elem, double *B);
+
 /* Sets the unknowns that stand for definitions to their bodies' values at (t, x): a start for
  * Newton's method that does not begin from a meaningless zero. */
 void form_prime_defs(mp_system *s, double t, double *x);

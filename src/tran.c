@@ -164,7 +164,13 @@ static void scan_switch(scanner *S, xnode *e) {
       const xufn *f = xpool_ufn(p, e->u.ufn);
       xnode *g = e->args[0];
       if (depends_on_solution(s, g)) {
-        add_mode(S, x_ufn(p, e->u.ufn, e->u.order + 1, g), e);
+        /* one mode per corner: which side of it the argument is on */
+        if (f->kind == UFN_TAB) {
+          for (int i = 0; i < f->n; i++) add_mode(S, x_bin(p, X_GE, g, x_num(p, f->x[i])), e);
+        } else if (f->kind == UFN_LIN) {
+          if (isfinite(f->l)) add_mode(S, x_bin(p, X_GE, g, x_num(p, f->l)), e);
+          if (isfinite(f->u)) add_mode(S, x_bin(p, X_GE, g, x_num(p, f->u)), e);
+        }
       } else if (x_reads_time(g)) {
         if (f->kind == UFN_TAB)
           for (int i = 0; i < f->n; i++) roots(S, g, f->x[i]);
@@ -392,6 +398,138 @@ static double now_s(void) {
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+/* ---- state events --------------------------------------------------------------------------------- */
+
+/* The piecewise-constant "modes" of the model (comparison results, signs, floor values, which
+ * side of a table corner an argument is on) change exactly where an expression jumps or kinks.
+ * After each step their values at its end are compared with those at its start (and at three
+ * points inside, for a double crossing); a change is located by bisection on the interpolating
+ * polynomial to 1e-12 of the run, the step is cut there and the integration restarts. */
+typedef struct events {
+  item_prog *prog;
+  int n;
+  double *at_start;      /* modes at the start of the current step (right limits after events) */
+  double *probe;
+  double *xs, *xds;
+  double *window_t;      /* chattering guard: start of each mode's event window */
+  int *window_n;         /* events of the mode in its window */
+  unsigned char *held;   /* mode held: its changes are not located until it is stable */
+  unsigned char *warned;
+  double tol;
+} events;
+
+static void ev_modes(mp_system *s, events *E, double t, const double *x, const double *xd, double *out) {
+  items_eval(s, E->prog, t, x, xd);
+  memcpy(out, E->prog->out, sizeof(double) * (size_t)E->n);
+}
+
+static void ev_modes_at(mp_system *s, events *E, const bdf *b, double t, double *out) {
+  bdf_interp(b, t, E->xs, E->xds);
+  ev_modes(s, E, t, E->xs, E->xds, out);
+}
+
+/* The first mode that is not held and differs between a and b, or -1. */
+static int ev_differs(const events *E, const double *a, const double *b) {
+  for (int k = 0; k < E->n; k++)
+    if (!E->held[k] && a[k] != b[k] && !(isnan(a[k]) && isnan(b[k]))) return k;
+  return -1;
+}
+
+/* Looks for a mode change in (ta, tb]; on success [*lo, *hi] brackets the first one. */
+static int ev_locate(mp_system *s, events *E, const bdf *b, double ta, double tb, double *lo, double *hi) {
+  ev_modes_at(s, E, b, tb, E->probe);
+  double end = tb;
+  if (ev_differs(E, E->at_start, E->probe) < 0) {
+    /* a change and its undoing inside one step: look between */
+    end = NAN;
+    for (int k = 1; k <= 3 && isnan(end); k++) {
+      double tm = ta + (tb - ta) * k / 4;
+      ev_modes_at(s, E, b, tm, E->probe);
+      if (ev_differs(E, E->at_start, E->probe) >= 0) end = tm;
+    }
+    if (isnan(end)) return 0;
+  }
+  double l = ta, h = end;
+  while (h - l > E->tol) {
+    double mid = 0.5 * (l + h);
+    if (mid <= l || mid >= h) break;
+    ev_modes_at(s, E, b, mid, E->probe);
+    if (ev_differs(E, E->at_start, E->probe) >= 0) h = mid;
+    else l = mid;
+  }
+  *lo = l;
+  *hi = h;
+  return 1;
+}
+
+/* After an event: the modes of the right limit, and the chattering guard. Returns the index
+ * of a mode that has just been put on hold (to warn about), or -1. */
+static int ev_restart(mp_system *s, events *E, double te, const double *xc, const double *y, double h, double T) {
+  double *prev = E->probe;
+  memcpy(prev, E->at_start, sizeof(double) * (size_t)E->n);
+  /* a hair after the event, on the integration's own path: the new branch */
+  for (int i = 0; i < s->n; i++) E->xs[i] = xc[i] + h * y[i];
+  ev_modes(s, E, te + h, E->xs, y, E->at_start);
+  int newly_held = -1;
+  for (int k = 0; k < E->n; k++) {
+    if (E->at_start[k] == prev[k]) continue;
+    if (!(te - E->window_t[k] <= 1e-9 * T)) {
+      E->window_t[k] = te;
+      E->window_n[k] = 0;
+    }
+    if (++E->window_n[k] > 10 && !E->held[k]) {
+      E->held[k] = 1;
+      if (!E->warned[k]) {
+        E->warned[k] = 1;
+        newly_held = k;
+      }
+    }
+  }
+  return newly_held;
+}
+
+/* Where will a mode change next? The interpolating polynomial extrapolated over the next step or
+ * two brackets the first change [*lo, *hi]. The step is then cut to land on *lo, just before it:
+ * a step across a closing switch or a stiff corner cannot pass the error test however little it
+ * straddles it, so the integration stops short of the switching point and restarts beyond it.
+ * Returns 1 when a change is expected before tlimit. */
+static int ev_predict(mp_system *s, events *E, const bdf *b, double t, double h, double tlimit, double *lo,
+                      double *hi) {
+  if (!(h > 0)) return 0;
+  double tp = t + 2 * h;
+  if (tp > tlimit) tp = tlimit;
+  ev_modes_at(s, E, b, tp, E->probe);
+  if (ev_differs(E, E->at_start, E->probe) < 0) return 0;
+  double l = t, u = tp;
+  for (int k = 0; k < 80 && u - l > E->tol; k++) {
+    double mid = 0.5 * (l + u);
+    if (mid <= l || mid >= u) break;
+    ev_modes_at(s, E, b, mid, E->probe);
+    if (ev_differs(E, E->at_start, E->probe) >= 0) u = mid;
+    else l = mid;
+  }
+  *lo = l;
+  *hi = u;
+  return 1;
+}
+
+/* After a step without an event: the modes at its end start the next; a held mode whose value
+ * stayed the same over the whole step is released. */
+static void ev_accept(mp_system *s, events *E, const bdf *b, double ta, double tb) {
+  ev_modes_at(s, E, b, tb, E->probe);
+  for (int k = 0; k < E->n; k++) {
+    if (!E->held[k]) continue;
+    int stable = E->probe[k] == E->at_start[k];
+    for (int j = 1; j <= 3 && stable; j++) {
+      bdf_interp(b, ta + (tb - ta) * j / 4, E->xs, E->xds);
+      items_eval(s, E->prog, ta + (tb - ta) * j / 4, E->xs, E->xds);
+      stable = E->prog->out[k] == E->at_start[k];
+    }
+    if (stable) E->held[k] = 0;
+  }
+  memcpy(E->at_start, E->probe, sizeof(double) * (size_t)E->n);
+}
+
 int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
   double wall0 = now_s();
   mp_system *s = run->s;
@@ -411,7 +549,8 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
   int status = 0;
   bdf *b = NULL;
   item_prog *modes = NULL;
-  double *mode_prev = NULL;
+  events EV;
+  memset(&EV, 0, sizeof EV);
   dvec bps = {0};
   scanner S = {s, t0, tf, NULL, &bps, {0}, {0}};
 
@@ -451,7 +590,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
   for (int i = 0; i < n; i++) scan_node(&S, s->res[i]);
   free(S.seen);
   S.seen = NULL;
-  qsort(bps.v, (size_t)bps.n, sizeof(double), dbl_cmp);
+  if (bps.n > 1) qsort(bps.v, (size_t)bps.n, sizeof(double), dbl_cmp);
   {
     int k = 0;
     for (int i = 0; i < bps.n; i++)
@@ -463,7 +602,18 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
     for (int i = 0; i < S.modes.n; i++) mi[i].x = S.modes.v[i];
     modes = items_compile(s, mi, S.modes.n);
     free(mi);
-    mode_prev = xcalloc((size_t)S.modes.n, sizeof(double));
+    EV.prog = modes;
+    EV.n = modes->n;
+    EV.at_start = xcalloc((size_t)EV.n, sizeof(double));
+    EV.probe = xcalloc((size_t)EV.n, sizeof(double));
+    EV.xs = xcalloc((size_t)n + 1, sizeof(double));
+    EV.xds = xcalloc((size_t)n + 1, sizeof(double));
+    EV.window_t = xcalloc((size_t)EV.n, sizeof(double));
+    for (int k = 0; k < EV.n; k++) EV.window_t[k] = -INFINITY;
+    EV.window_n = xcalloc((size_t)EV.n, sizeof(int));
+    EV.held = xcalloc((size_t)EV.n, 1);
+    EV.warned = xcalloc((size_t)EV.n, 1);
+    EV.tol = 1e-12 * T;
   }
 
   form_prime_defs(s, t0, x0);
@@ -491,91 +641,109 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
   int grid = sec->print_n, gi = 1;
   add_row(tab, s, ip, t0, t0eval, xc, y, row);
   if (modes) {
-    items_eval(s, modes, t0eval, xc, y);
-    memcpy(mode_prev, modes->out, sizeof(double) * (size_t)modes->n);
+    for (int i = 0; i < n; i++) EV.xs[i] = xc[i] + h_init * y[i];
+    ev_modes(s, &EV, t0 + h_init, EV.xs, y, EV.at_start);
   }
   double t = t0;
   long nsteps = 0;
+  double hlast = 0;
+  const int trace = getenv("MPSIM_TRACE") != NULL; /* a developer's view of the stepping */
   while (t < tf) {
     double tstop = ib < bps.n && bps.v[ib] < tf ? bps.v[ib] : tf;
     int at_bp = ib < bps.n && bps.v[ib] <= tstop;
     c.left_t = at_bp ? tstop : NAN;
+    double plo = NAN, phi_ = NAN;
+    int forced = 0;
+    if (modes && hlast > 0 && ev_predict(s, &EV, b, t, hlast, tstop, &plo, &phi_)) {
+      if (phi_ - t <= 4 * EV.tol) {
+        forced = 1; /* the switching point is here: no step to take */
+      } else {
+        tstop = plo;
+        at_bp = 0;
+        c.left_t = NAN;
+      }
+    }
     double tprev = t;
-    int rc = bdf_step(b, tstop, &t);
+    int rc = forced ? 0 : bdf_step(b, tstop, &t);
+    hlast = t - tprev;
+    if (trace) fprintf(stderr, "trace: step %.12g -> %.12g (tstop %.12g) rc %d order %d%s\n", tprev, t, tstop, rc,
+                       bdf_get_stats(b)->order, forced ? " event predicted" : "");
     if (rc < 0) {
       strbuf sb = {0};
       sb_printf(&sb, "the transient stopped at time %.10g: %s", bdf_t(b), bdf_reason(rc));
-      if (modes) {
-        /* most likely a switching function of the solution flipped inside the step */
-        strbuf ex = {0};
-        x_print(s->pool, S.mode_src.v[0], &ex, model_xname, (void *)m);
-        sb_printf(&sb, "; the model has switching functions of the solution ('%s'%s), which need state-event "
-                  "handling that this version does not have yet", sb_str(&ex), modes->n > 1 ? ", ..." : "");
-        sb_free(&ex);
-      }
       msg = sb_take(&sb);
       status = 1;
       break;
     }
-    if (++nsteps > maxsteps) {
+    if (!forced && ++nsteps > maxsteps) {
       strbuf sb = {0};
       sb_printf(&sb, "the transient stopped at time %.10g: more than maxsteps = %ld steps", t, maxsteps);
       msg = sb_take(&sb);
       status = 1;
       break;
     }
-    int event_here = at_bp && t == tstop;
-    /* rows inside the step */
+    /* a state event inside the step cuts it short; it comes before a breakpoint at the step's end */
+    double tl = NAN, te = NAN;
+    int se = forced || (modes && ev_locate(s, &EV, b, tprev, t, &tl, &te));
+    if (forced) {
+      tl = t;
+      te = phi_;
+    }
+    int bp_here = !se && at_bp && t == tstop;
+    int event = se || bp_here;
+    double tend = se ? te : t;
     if (grid) {
       for (; gi <= grid; gi++) {
         double tg = gi == grid ? tf : t0 + T * gi / grid;
-        if (tg > t + (event_here ? 1e-12 * T : 0)) break;
-        if (event_here && fabs(tg - t) <= 1e-12 * T) break; /* the event's rows below */
+        if (tg > tend + (event ? 1e-12 * T : 0)) break;
+        if (event && fabs(tg - tend) <= 1e-12 * T) break; /* the event's rows below */
         bdf_interp(b, tg, xi, xdi);
         add_row(tab, s, ip, tg, tg, xi, xdi, row);
       }
-    } else if (!event_here) {
+    } else if (!event) {
       add_row(tab, s, ip, t, t, bdf_x(b), bdf_xd(b), row);
     }
-    (void)tprev;
-    /* switching functions of the solution */
-    if (modes) {
-      items_eval(s, modes, event_here ? t - c.delta : t, bdf_x(b), bdf_xd(b));
-      for (int k = 0; k < modes->n; k++)
-        if (modes->out[k] != mode_prev[k]) {
-          strbuf sb = {0}, ex = {0};
-          x_print(s->pool, S.mode_src.v[k], &ex, model_xname, (void *)m);
-          sb_printf(&sb, "the switching function '%s' changed between time %.10g and %.10g: this model needs "
-                    "state-event handling, which this version does not have yet (no numbers past this point "
-                    "are given, since they would be wrong)", sb_str(&ex), tprev, t);
-          sb_free(&ex);
-          msg = sb_take(&sb);
-          status = 1;
-          break;
-        }
-      if (status) break;
+    if (!event) {
+      if (modes) ev_accept(s, &EV, b, tprev, t);
+      continue;
     }
-    if (event_here) {
-      int rows_here = !grid || (gi <= grid && fabs((gi == grid ? tf : t0 + T * gi / grid) - t) <= 1e-12 * T);
-      double tg = grid && rows_here ? (gi == grid ? tf : t0 + T * gi / grid) : t;
-      if (rows_here) add_row(tab, s, ip, tg, t - c.delta, bdf_x(b), bdf_xd(b), row);
+    double tgrid = grid && gi <= grid ? (gi == grid ? tf : t0 + T * gi / grid) : NAN;
+    int rows_here = !grid || fabs(tgrid - tend) <= 1e-12 * T;
+    double trow = grid ? tgrid : tend;
+    /* the left limit */
+    if (se) {
+      bdf_interp(b, tl, xi, xdi);
+      if (rows_here) add_row(tab, s, ip, trow, tl, xi, xdi, row);
+      bdf_interp(b, te, x0, NULL);
+    } else {
+      if (rows_here) add_row(tab, s, ip, trow, t - c.delta, bdf_x(b), bdf_xd(b), row);
       memcpy(x0, bdf_x(b), sizeof(double) * (size_t)n);
-      st->events++;
-      if (consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &msg)) {
-        status = 1;
-        break;
-      }
-      bdf_init(b, t, xc, y, 0);
-      if (rows_here) {
-        add_row(tab, s, ip, tg, t + c.delta, xc, y, row);
-        if (grid) gi++;
-      }
-      if (modes) {
-        items_eval(s, modes, t + c.delta, xc, y);
-        memcpy(mode_prev, modes->out, sizeof(double) * (size_t)modes->n);
-      }
-      ib++;
     }
+    st->events++;
+    if (consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg)) {
+      status = 1;
+      break;
+    }
+    bdf_init(b, tend, xc, y, 0);
+    if (rows_here) {
+      add_row(tab, s, ip, trow, bp_here ? tend + c.delta : tend, xc, y, row);
+      if (grid) gi++;
+    }
+    if (modes) {
+      int held = ev_restart(s, &EV, tend, xc, y, h_init, T);
+      if (held >= 0 && !run->quiet) {
+        strbuf ex = {0};
+        x_print(s->pool, S.mode_src.v[held], &ex, model_xname, (void *)m);
+        mp_loc none = {NULL, 0, 0};
+        diag_warning(run->d, none, "section %d: the switching function '%s' changed more than 10 times within "
+                     "%g s near time %.10g (chattering); its branch is held until it settles",
+                     sec->index, sb_str(&ex), 1e-9 * T, tend);
+        sb_free(&ex);
+      }
+    }
+    if (bp_here) ib++;
+    t = tend;
+    hlast = 0;
   }
 done:
   if (b) {
@@ -595,7 +763,14 @@ done:
   }
   bdf_free(b);
   items_free(modes);
-  free(mode_prev);
+  free(EV.at_start);
+  free(EV.probe);
+  free(EV.xs);
+  free(EV.xds);
+  free(EV.window_t);
+  free(EV.window_n);
+  free(EV.held);
+  free(EV.warned);
   vec_free(bps);
   vec_free(S.modes);
   vec_free(S.mode_src);
