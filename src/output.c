@@ -45,6 +45,7 @@ static void table_free(mp_table *t) {
   }
   vec_free(t->cols);
   vec_free(t->data);
+  vec_free(t->event_times);
   free(t->label);
   free(t->message);
   free(t);
@@ -356,6 +357,16 @@ static void json_params(FILE *f, const mp_results *r) {
   fputs(r->params.n ? "\n  ],\n" : "],\n", f);
 }
 
+/* The times of the events, the first 10,000 of them. */
+static void json_events(FILE *f, const mp_table *t) {
+  fputs("      \"event_times\": [", f);
+  for (int i = 0; i < t->event_times.n && i < 10000; i++) {
+    if (i) fputs(", ", f);
+    json_num(f, t->event_times.v[i]);
+  }
+  fputs("],\n", f);
+}
+
 static void json_stats(FILE *f, const mp_stats *s) {
   fprintf(f,
           "      \"statistics\": {\"steps\": %ld, \"rejected_steps\": %ld, \"newton_iterations\": %ld, "
@@ -390,6 +401,7 @@ static void json_table(FILE *f, const mp_results *r, const mp_table *t) {
           t->failed ? "true" : "false");
   json_str(f, t->message);
   fputs(",\n", f);
+  json_events(f, t);
   json_stats(f, &t->stats);
   fputs("    }", f);
 }

@@ -25,6 +25,7 @@ typedef struct mp_table {
   VEC(mp_column) cols;
   dvec data;         /* row-major, cols.n numbers per row */
   mp_stats stats;
+  dvec event_times;  /* where the run restarted at a discontinuity (time or state event) */
   int failed;        /* the analysis stopped early (rows so far are kept) */
   char *message;     /* why it failed, or NULL */
 } mp_table;

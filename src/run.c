@@ -150,6 +150,8 @@ static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *
       }
       vec_free(target->cols);
       vec_free(target->data);
+      for (int i = 0; i < target->event_times.n; i++) vec_push(trt->event_times, target->event_times.v[i]);
+      vec_free(target->event_times);
       free(target->label);
       free(target->message);
     }

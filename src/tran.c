@@ -646,7 +646,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
   }
   double t = t0;
   long nsteps = 0;
-  double hlast = 0;
+  double hlast = 0, hbefore = 0;
   const int trace = getenv("MPSIM_TRACE") != NULL; /* a developer's view of the stepping */
   while (t < tf) {
     double tstop = ib < bps.n && bps.v[ib] < tf ? bps.v[ib] : tf;
@@ -666,6 +666,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
     double tprev = t;
     int rc = forced ? 0 : bdf_step(b, tstop, &t);
     hlast = t - tprev;
+    if (hlast > 0) hbefore = hlast;
     if (trace) fprintf(stderr, "trace: step %.12g -> %.12g (tstop %.12g) rc %d order %d%s\n", tprev, t, tstop, rc,
                        bdf_get_stats(b)->order, forced ? " event predicted" : "");
     if (rc < 0) {
@@ -720,11 +721,17 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
       memcpy(x0, bdf_x(b), sizeof(double) * (size_t)n);
     }
     st->events++;
+    vec_push(tab->event_times, tend);
     if (consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg)) {
       status = 1;
       break;
     }
-    bdf_init(b, tend, xc, y, 0);
+    /* restart with a step like the last ones, cut well down: the dynamics on the new branch may be
+     * much faster (a stiff contact), and the error test shrinks a too long step in a few tries,
+     * while growing a too short one takes dozens of steps */
+    double hre = fmax(1e-3 * hbefore, 1e-9 * T);
+    if (hre > 1e-2 * T) hre = 1e-2 * T;
+    bdf_init(b, tend, xc, y, hbefore > 0 ? hre : 0);
     if (rows_here) {
       add_row(tab, s, ip, trow, bp_here ? tend + c.delta : tend, xc, y, row);
       if (grid) gi++;
