@@ -38,8 +38,11 @@ void items_free(item_prog *ip);
 /* Evaluates the items at time t for solution (x, xd): out has ip->n values. */
 void items_eval(mp_system *s, item_prog *ip, double t, const double *x, const double *xd);
 
-/* The transient analysis of a section into table t (columns: time, then the items). Returns 0, or
- * 1 after a numerical failure (the rows so far stay in t; t->failed and t->message are set). */
-int tran_run(mp_run *r, const m_section *sec, item_prog *items, mp_table *t);
+/* The transient analysis of a section into table t (columns: time, then the items). With fitems and
+ * four (the section has FOURIER) also the Fourier coefficients of those items over the last period
+ * into four (columns h, freq, then |item|, arg(item) per item; rows h = 0..n, then the THD row
+ * with h = NaN). Returns 0, or 1 after a numerical failure (the rows so far stay in t;
+ * t->failed and t->message are set). */
+int tran_run(mp_run *r, const m_section *sec, item_prog *items, mp_table *t, item_prog *fitems, mp_table *four);
 
 #endif

@@ -37,7 +37,7 @@ void table_add_row(mp_table *t, const double *row) {
 
 int table_rows(const mp_table *t) { return t->cols.n ? t->data.n / t->cols.n : 0; }
 
-static void table_free(mp_table *t) {
+void table_free(mp_table *t) {
   if (!t) return;
   for (int i = 0; i < t->cols.n; i++) {
     free(t->cols.v[i].text);
@@ -254,9 +254,15 @@ static void csv_body(FILE *f, const mp_table *t) {
   fputc('\n', f);
   sb_free(&b);
   char num[40];
+  /* the Fourier table's last row is the THD: "thd" in the h column, nothing where NaN stands */
+  int four = strcmp(t->kind, "four") == 0, hcol = -1;
+  for (int j = 0; four && j < nc; j++)
+    if (strcmp(t->cols.v[j].text, "h") == 0) hcol = j;
   for (int i = 0; i < nr; i++) {
     for (int j = 0; j < nc; j++) {
-      fmt_g(num, sizeof num, 12, t->data.v[(size_t)i * nc + j]);
+      double v = t->data.v[(size_t)i * nc + j];
+      if (four && isnan(v)) snprintf(num, sizeof num, "%s", j == hcol ? "thd" : "");
+      else fmt_g(num, sizeof num, 12, v);
       if (j) fputc(',', f);
       fputs(num, f);
     }

@@ -47,6 +47,7 @@ void table_add_col(mp_table *t, const char *text, const char *unit);
 /* Appends one row (cols.n values). */
 void table_add_row(mp_table *t, const double *row);
 int table_rows(const mp_table *t);
+void table_free(mp_table *t);
 void results_free(mp_results *r);
 
 /* Writers (output.c). The file writers write to a temporary name in dir and rename when

@@ -81,8 +81,45 @@ static void release(runner *R, mp_model *m) {
   if (m != R->in->model) model_free(m);
 }
 
+/* A scratch table with the columns of dst, less the swept one in front. */
+static mp_table *scratch_like(const mp_table *dst, int swept) {
+  mp_table *t = table_new(dst->section, dst->kind, dst->label);
+  for (int i = swept ? 1 : 0; i < dst->cols.n; i++) table_add_col(t, dst->cols.v[i].text, dst->cols.v[i].unit);
+  return t;
+}
+
+/* Appends the rows of the scratch table src to dst, with the swept value in front when swept, adds
+ * up the statistics and frees src. */
+static void merge_rows(mp_table *dst, mp_table *src, int swept, double sv) {
+  int nc = src->cols.n, nr = table_rows(src);
+  double *row = xcalloc((size_t)nc + 2, sizeof(double));
+  for (int r = 0; r < nr; r++) {
+    int c = 0;
+    if (swept) row[c++] = sv;
+    memcpy(row + c, src->data.v + (size_t)r * (size_t)nc, sizeof(double) * (size_t)nc);
+    table_add_row(dst, row);
+  }
+  free(row);
+  mp_stats *a = &dst->stats, *b = &src->stats;
+  a->steps += b->steps;
+  a->rejected += b->rejected;
+  a->newton_iters += b->newton_iters;
+  a->factorizations += b->factorizations;
+  a->residuals += b->residuals;
+  a->events += b->events;
+  a->wall_seconds += b->wall_seconds;
+  for (int i = 0; i < src->event_times.n; i++) vec_push(dst->event_times, src->event_times.v[i]);
+  if (src->failed && !dst->failed) {
+    dst->failed = 1;
+    dst->message = src->message;
+    src->message = NULL;
+  }
+  table_free(src);
+}
+
 /* Runs the *TR section k of model m into the tables; sweep_value prefixes each row when swept. */
-static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *trt, int swept, double sweep_value) {
+static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *trt, mp_table *fot, int swept,
+                        double sweep_value) {
   const m_section *sec = &m->sections.v[k];
   mp_system *s = form_build(m, R->d);
   if (!s) {
@@ -114,47 +151,14 @@ static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *
     free(x);
   }
   if (sec->tr && trt && !trt->failed) {
-    mp_table tmp;
-    memset(&tmp, 0, sizeof tmp);
-    mp_table *target = trt;
-    if (swept) {
-      /* rows into a scratch table, then with the swept value in front */
-      target = &tmp;
-      table_add_col(target, "time", "s");
-      for (int i = 0; i < nitems; i++) table_add_col(target, items[i].text, NULL);
-    }
-    int rc = tran_run(&run, sec, ip, target);
-    if (swept) {
-      int nc = target->cols.n, nr = table_rows(target);
-      for (int r = 0; r < nr; r++) {
-        row[0] = sweep_value;
-        memcpy(row + 1, target->data.v + (size_t)r * (size_t)nc, sizeof(double) * (size_t)nc);
-        table_add_row(trt, row);
-      }
-      mp_stats *a_ = &trt->stats, *b_ = &target->stats;
-      a_->steps += b_->steps;
-      a_->rejected += b_->rejected;
-      a_->newton_iters += b_->newton_iters;
-      a_->factorizations += b_->factorizations;
-      a_->residuals += b_->residuals;
-      a_->events += b_->events;
-      a_->wall_seconds += b_->wall_seconds;
-      if (target->failed) {
-        trt->failed = 1;
-        trt->message = target->message;
-        target->message = NULL;
-      }
-      for (int i = 0; i < target->cols.n; i++) {
-        free(target->cols.v[i].text);
-        free(target->cols.v[i].unit);
-      }
-      vec_free(target->cols);
-      vec_free(target->data);
-      for (int i = 0; i < target->event_times.n; i++) vec_push(trt->event_times, target->event_times.v[i]);
-      vec_free(target->event_times);
-      free(target->label);
-      free(target->message);
-    }
+    /* rows into scratch tables, then (with the swept value in front) into the section's */
+    mp_table *tt = scratch_like(trt, swept);
+    mp_table *ft = fot ? scratch_like(fot, swept) : NULL;
+    item_prog *fp = fot ? items_compile(s, sec->fourier.v, sec->fourier.n) : NULL;
+    int rc = tran_run(&run, sec, ip, tt, fp, ft);
+    merge_rows(trt, tt, swept, sweep_value);
+    if (ft) merge_rows(fot, ft, swept, sweep_value);
+    items_free(fp);
     if (rc && R->status < 2) R->status = 2;
   }
   free(row);
@@ -226,7 +230,6 @@ static void not_yet(runner *R, const m_section *sec, const char *what) {
 static void run_tr_section(runner *R, int k) {
   const mp_model *nom = R->in->model;
   const m_section *sec = &nom->sections.v[k];
-  if (sec->fourier_n) not_yet(R, sec, "FOURIER");
   if (sec->dc_sweep) {
     run_dc_sweep(R, k);
     return;
@@ -242,12 +245,30 @@ static void run_tr_section(runner *R, int k) {
     dct = new_table(sec, "dc", "static analysis", NULL, NULL, items, nitems, sw, swu);
     vec_push(R->res->tables, dct);
   }
+  mp_table *fot = NULL;
   if (sec->tr) {
     trt = new_table(sec, "tr", "transient analysis", "time", "s", items, nitems, sw, swu);
     vec_push(R->res->tables, trt);
   }
+  if (sec->tr && sec->fourier_n) {
+    /* h, freq, then |item| and arg(item) per FOURIER item */
+    fot = table_new(sec->index, "four", "Fourier analysis");
+    if (sw) table_add_col(fot, sw, col_unit(swu));
+    table_add_col(fot, "h", NULL);
+    table_add_col(fot, "freq", "Hz");
+    for (int i = 0; i < sec->fourier.n; i++) {
+      strbuf b = {0};
+      sb_printf(&b, "|%s|", sec->fourier.v[i].text);
+      table_add_col(fot, sb_str(&b), col_unit(sec->fourier.v[i].unit));
+      b.len = 0;
+      sb_printf(&b, "arg(%s)", sec->fourier.v[i].text);
+      table_add_col(fot, sb_str(&b), "deg");
+      sb_free(&b);
+    }
+    vec_push(R->res->tables, fot);
+  }
   if (!sw) {
-    run_tr_once(R, (mp_model *)nom, k, dct, trt, 0, 0);
+    run_tr_once(R, (mp_model *)nom, k, dct, trt, fot, 0, 0);
   } else {
     for (int i = 0; i < sec->sweep_values.n; i++) {
       mp_model *m = model_with(R, sw, sec->sweep_values.v[i]);
@@ -255,7 +276,7 @@ static void run_tr_section(runner *R, int k) {
         R->status = 1;
         break;
       }
-      run_tr_once(R, m, k, dct, trt, 1, sec->sweep_values.v[i]);
+      run_tr_once(R, m, k, dct, trt, fot, 1, sec->sweep_values.v[i]);
       release(R, m);
     }
   }

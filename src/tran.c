@@ -530,7 +530,69 @@ static void ev_accept(mp_system *s, events *E, const bdf *b, double ta, double t
   memcpy(E->at_start, E->probe, sizeof(double) * (size_t)E->n);
 }
 
-int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
+/* ---- Fourier analysis (analyses.md 2, FOURIER) ------------------------------------------------- */
+
+/* Samples of the FOURIER items at ts + j*T/N, j = 0..N-1, taken from the interpolant as the run
+ * passes them (right limits at events). */
+typedef struct fourier {
+  item_prog *ip;
+  int N, nh;
+  double ts, T;
+  int next;            /* the next sample to take */
+  double *f;           /* ip->n x N samples */
+} fourier;
+
+static double four_time(const fourier *F, int j) { return F->ts + F->T * j / F->N; }
+
+static void four_take(mp_system *s, fourier *F, double t, const double *x, const double *xd) {
+  items_eval(s, F->ip, t, x, xd);
+  for (int i = 0; i < F->ip->n; i++) F->f[(size_t)i * (size_t)F->N + (size_t)F->next] = F->ip->out[i];
+  F->next++;
+}
+
+/* The coefficients: f ~ A0 + sum Ak cos(2 pi k (t - ts)/T + phik); rows h, freq, |item|, arg(item). */
+static void four_finish(const fourier *F, mp_table *four) {
+  int ni = F->ip->n, N = F->N;
+  double *row = xcalloc((size_t)(2 + 2 * ni), sizeof(double));
+  double *amp = xcalloc((size_t)(ni * (F->nh + 1) + 1), sizeof(double));
+  for (int k = 0; k <= F->nh; k++) {
+    row[0] = k;
+    row[1] = k / F->T;
+    for (int i = 0; i < ni; i++) {
+      const double *f = F->f + (size_t)i * (size_t)N;
+      double re = 0, im = 0;
+      for (int j = 0; j < N; j++) {
+        /* the angle reduced exactly: (k*j mod N) / N */
+        double ang = 2 * 3.14159265358979323846 * (double)(((long long)k * j) % N) / N;
+        re += f[j] * cos(ang);
+        im -= f[j] * sin(ang);
+      }
+      re /= N;
+      im /= N;
+      double a = k == 0 ? re : 2 * hypot(re, im);
+      double ph = k == 0 ? 0 : atan2(im, re) * 180 / 3.14159265358979323846;
+      amp[i * (F->nh + 1) + k] = a;
+      row[2 + 2 * i] = a;
+      row[3 + 2 * i] = ph;
+    }
+    table_add_row(four, row);
+  }
+  /* THD = sqrt(A2^2 + ... + An^2) / A1 */
+  row[0] = NAN;
+  row[1] = NAN;
+  for (int i = 0; i < ni; i++) {
+    double sum = 0;
+    for (int k = 2; k <= F->nh; k++) sum += amp[i * (F->nh + 1) + k] * amp[i * (F->nh + 1) + k];
+    double a1 = F->nh >= 1 ? amp[i * (F->nh + 1) + 1] : 0;
+    row[2 + 2 * i] = a1 > 0 ? sqrt(sum) / a1 : NAN;
+    row[3 + 2 * i] = NAN;
+  }
+  table_add_row(four, row);
+  free(row);
+  free(amp);
+}
+
+int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, item_prog *fip, mp_table *four) {
   double wall0 = now_s();
   mp_system *s = run->s;
   int n = s->n;
@@ -551,6 +613,8 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
   item_prog *modes = NULL;
   events EV;
   memset(&EV, 0, sizeof EV);
+  fourier F;
+  memset(&F, 0, sizeof F);
   dvec bps = {0};
   scanner S = {s, t0, tf, NULL, &bps, {0}, {0}};
 
@@ -639,6 +703,15 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
   b = bdf_new(&bp, &bo);
   bdf_init(b, t0, xc, y, 0);
   int grid = sec->print_n, gi = 1;
+  if (fip && four && sec->fourier_n) {
+    F.ip = fip;
+    F.nh = sec->fourier_n;
+    F.N = 32 * F.nh > 1024 ? 32 * F.nh : 1024;
+    F.T = sec->fourier_T;
+    F.ts = tf - F.T;
+    F.f = xcalloc((size_t)fip->n * (size_t)F.N + 1, sizeof(double));
+    while (F.next < F.N && four_time(&F, F.next) <= t0 + 1e-12 * T) four_take(s, &F, t0eval, xc, y);
+  }
   add_row(tab, s, ip, t0, t0eval, xc, y, row);
   if (modes) {
     for (int i = 0; i < n; i++) EV.xs[i] = xc[i] + h_init * y[i];
@@ -704,6 +777,12 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
     } else if (!event) {
       add_row(tab, s, ip, t, t, bdf_x(b), bdf_xd(b), row);
     }
+    while (F.f && F.next < F.N) {
+      double tj = four_time(&F, F.next);
+      if (tj > tend + (event ? 1e-12 * T : 0) || (event && fabs(tj - tend) <= 1e-12 * T)) break;
+      bdf_interp(b, tj, xi, xdi);
+      four_take(s, &F, tj, xi, xdi);
+    }
     if (!event) {
       if (modes) ev_accept(s, &EV, b, tprev, t);
       continue;
@@ -736,6 +815,9 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
       add_row(tab, s, ip, trow, bp_here ? tend + c.delta : tend, xc, y, row);
       if (grid) gi++;
     }
+    /* a Fourier sample at an event takes the right limit */
+    while (F.f && F.next < F.N && fabs(four_time(&F, F.next) - tend) <= 1e-12 * T)
+      four_take(s, &F, bp_here ? tend + c.delta : tend, xc, y);
     if (modes) {
       int held = ev_restart(s, &EV, tend, xc, y, h_init, T);
       if (held >= 0 && !run->quiet) {
@@ -753,6 +835,10 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab) {
     hlast = 0;
   }
 done:
+  if (F.f) {
+    if (!status && F.next >= F.N) four_finish(&F, four);
+    free(F.f);
+  }
   if (b) {
     const bdf_stats *bs = bdf_get_stats(b);
     st->steps += bs->steps;
