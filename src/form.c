@@ -843,7 +843,7 @@ void form_set(mp_system *s, double t, const double *x, const double *xd) {
 
 int form_eval(mp_system *s, double t, const double *x, const double *xd, double cj, double *r, int jac, int *bad_eq) {
   form_set(s, t, x, xd);
-  xeval ev = {s->vals, t, NULL, NULL};
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
   xprog_eval(s->prog, &ev, s->out);
   int n = s->n, status = 0;
   for (int i = 0; i < n; i++) {
@@ -862,7 +862,7 @@ int form_eval(mp_system *s, double t, const double *x, const double *xd, double 
 }
 
 void form_eval_outdefs(mp_system *s, double t) {
-  xeval ev = {s->vals, t, NULL, NULL};
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
   for (int i = 0; i < s->nouts_def; i++) xprog_eval(s->outdef_prog[i], &ev, &s->vals[s->outdef_var[i]]);
 }
 
@@ -982,7 +982,7 @@ void form_prime_defs(mp_system *s, double t, double *x) {
   for (int pass = 0; pass < 4; pass++) {
     form_set(s, t, x, NULL);
     s->vals[s->src_var] = 1;
-    xeval ev = {s->vals, t, NULL, NULL};
+    xeval ev = {s->vals, t, s->delay, s->delay_user};
     for (int k = 0; k < s->n; k++) {
       if (s->eqs[k].kind != FEQ_DEF) continue;
       int v = s->unk_var[k];
@@ -995,7 +995,7 @@ void form_prime_defs(mp_system *s, double t, double *x) {
 void form_jac_split(mp_system *s, double t, const double *x, const double *xd, double *G, double *C) {
   form_set(s, t, x, xd);
   s->vals[s->src_var] = 1;
-  xeval ev = {s->vals, t, NULL, NULL};
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
   xprog_eval(s->prog, &ev, s->out);
   memset(G, 0, sizeof(double) * (size_t)s->nnz);
   memset(C, 0, sizeof(double) * (size_t)s->nnz);

@@ -64,6 +64,10 @@ typedef struct mp_system {
   int *outdef_var;
   xprog **outdef_prog;
   int linear;             /* every residual is linear in x and x' with constant coefficients */
+  /* delay(x, tau): the value x had at an earlier time, from the run's history (NULL: none kept,
+   * delay reads the present value; see xeval) */
+  double (*delay)(void *user, const xnode *x, double t_past);
+  void *delay_user;
 } mp_system;
 
 /* Builds the system; structural errors go to d and make it return NULL. */

@@ -49,7 +49,7 @@ void items_eval(mp_system *s, item_prog *ip, double t, const double *x, const do
   form_set(s, t, x, xd);
   s->vals[s->src_var] = 1;
   form_eval_outdefs(s, t);
-  xeval ev = {s->vals, t, NULL, NULL};
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
   xprog_eval(ip->prog, &ev, ip->out);
 }
 
@@ -530,6 +530,90 @@ static void ev_accept(mp_system *s, events *E, const bdf *b, double ta, double t
   memcpy(E->at_start, E->probe, sizeof(double) * (size_t)E->n);
 }
 
+/* ---- the history, for delay(x, tau) -------------------------------------------------------------- */
+
+/* The solution at the end of every accepted step (and both limits at events); values in between
+ * come from the cubic Hermite interpolant of x and x', past the last point from the integrator's
+ * polynomial, before t0 from the start. */
+typedef struct history {
+  mp_system *s;
+  const bdf *b;
+  int n;
+  dvec t, x, xd;
+  double *xs, *xds;
+  double *vals[4];     /* value arrays, one per nesting depth of delay() */
+  int depth;
+} history;
+
+static void hist_add(history *H, double t, const double *x, const double *xd) {
+  vec_push(H->t, t);
+  for (int i = 0; i < H->n; i++) {
+    vec_push(H->x, x[i]);
+    vec_push(H->xd, xd ? xd[i] : 0);
+  }
+}
+
+static void hist_state(history *H, double tp) {
+  int m = H->t.n, n = H->n;
+  if (m == 0) return;
+  if (tp <= H->t.v[0]) {
+    memcpy(H->xs, H->x.v, sizeof(double) * (size_t)n);
+    memcpy(H->xds, H->xd.v, sizeof(double) * (size_t)n);
+    return;
+  }
+  if (tp > H->t.v[m - 1] && H->b) {
+    bdf_interp(H->b, tp, H->xs, H->xds);
+    return;
+  }
+  int lo = 0, hi = m - 1; /* the last point at or before tp */
+  while (hi - lo > 1) {
+    int mid = (lo + hi) / 2;
+    if (H->t.v[mid] <= tp) lo = mid;
+    else hi = mid;
+  }
+  if (H->t.v[hi] <= tp) lo = hi;
+  if (lo == m - 1 || H->t.v[lo + 1] == H->t.v[lo]) {
+    memcpy(H->xs, H->x.v + (size_t)lo * n, sizeof(double) * (size_t)n);
+    memcpy(H->xds, H->xd.v + (size_t)lo * n, sizeof(double) * (size_t)n);
+    return;
+  }
+  double t0 = H->t.v[lo], h = H->t.v[lo + 1] - t0, u = (tp - t0) / h;
+  double h00 = (1 + 2 * u) * (1 - u) * (1 - u), h10 = u * (1 - u) * (1 - u), h01 = u * u * (3 - 2 * u),
+         h11 = u * u * (u - 1);
+  const double *x0 = H->x.v + (size_t)lo * n, *x1 = x0 + n, *d0 = H->xd.v + (size_t)lo * n, *d1 = d0 + n;
+  for (int i = 0; i < n; i++) {
+    H->xs[i] = h00 * x0[i] + h10 * h * d0[i] + h01 * x1[i] + h11 * h * d1[i];
+    H->xds[i] = ((6 * u * u - 6 * u) * (x0[i] - x1[i])) / h + (3 * u * u - 4 * u + 1) * d0[i] + (3 * u * u - 2 * u) * d1[i];
+  }
+}
+
+static double hist_delay(void *user, const xnode *x, double tp) {
+  history *H = user;
+  mp_system *s = H->s;
+  if (H->depth >= 4) return NAN;
+  double *v = H->vals[H->depth];
+  memcpy(v, s->vals, sizeof(double) * (size_t)s->nvars);
+  hist_state(H, tp);
+  for (int k = 0; k < s->n; k++) {
+    v[s->unk_var[k]] = H->xs[k];
+    if (s->unk_dvar[k] >= 0) v[s->unk_dvar[k]] = H->xds[k];
+  }
+  H->depth++;
+  xeval ev = {v, tp, hist_delay, H};
+  double r = x_eval(s->pool, (xnode *)x, &ev);
+  H->depth--;
+  return r;
+}
+
+static int has_delay(const xnode *e, unsigned char *seen) {
+  if (seen[e->id]) return 0;
+  seen[e->id] = 1;
+  if (e->kind == X_FN && e->fn == FN_DELAY) return 1;
+  for (int i = 0; i < e->nargs; i++)
+    if (has_delay(e->args[i], seen)) return 1;
+  return 0;
+}
+
 /* ---- Fourier analysis (analyses.md 2, FOURIER) ------------------------------------------------- */
 
 /* Samples of the FOURIER items at ts + j*T/N, j = 0..N-1, taken from the interpolant as the run
@@ -615,6 +699,8 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   memset(&EV, 0, sizeof EV);
   fourier F;
   memset(&F, 0, sizeof F);
+  history H;
+  memset(&H, 0, sizeof H);
   dvec bps = {0};
   scanner S = {s, t0, tf, NULL, &bps, {0}, {0}};
 
@@ -649,6 +735,24 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (k >= 0) given[k] = 1;
   }
 
+  /* delay() needs the run's history */
+  {
+    unsigned char *seen = xcalloc((size_t)xpool_count(s->pool) + 1, 1);
+    int any = 0;
+    for (int i = 0; i < n && !any; i++) any = has_delay(s->res[i], seen);
+    for (int i = 0; i < sec->print.n && !any; i++) any = has_delay(sec->print.v[i].x, seen);
+    free(seen);
+    if (any) {
+      H.s = s;
+      H.n = n;
+      H.xs = xcalloc((size_t)n + 1, sizeof(double));
+      H.xds = xcalloc((size_t)n + 1, sizeof(double));
+      for (int k = 0; k < 4; k++) H.vals[k] = xcalloc((size_t)s->nvars + 1, sizeof(double));
+      s->delay = hist_delay;
+      s->delay_user = &H;
+      hist_add(&H, t0, x0, NULL);
+    }
+  }
   /* breakpoints and switching functions */
   S.seen = xcalloc((size_t)xpool_count(s->pool) + 1, 1);
   for (int i = 0; i < n; i++) scan_node(&S, s->res[i]);
@@ -702,6 +806,11 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
                  sec->opt_set[OPT_MAXORD] ? (int)sec->opt[OPT_MAXORD] : 5};
   b = bdf_new(&bp, &bo);
   bdf_init(b, t0, xc, y, 0);
+  if (H.s) {
+    H.b = b;
+    H.t.n = H.x.n = H.xd.n = 0; /* the consistent start replaces the guess */
+    hist_add(&H, t0, xc, y);
+  }
   int grid = sec->print_n, gi = 1;
   if (fip && four && sec->fourier_n) {
     F.ip = fip;
@@ -785,6 +894,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     }
     if (!event) {
       if (modes) ev_accept(s, &EV, b, tprev, t);
+      if (H.s) hist_add(&H, t, bdf_x(b), bdf_xd(b));
       continue;
     }
     double tgrid = grid && gi <= grid ? (gi == grid ? tf : t0 + T * gi / grid) : NAN;
@@ -811,6 +921,10 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     double hre = fmax(1e-3 * hbefore, 1e-9 * T);
     if (hre > 1e-2 * T) hre = 1e-2 * T;
     bdf_init(b, tend, xc, y, hbefore > 0 ? hre : 0);
+    if (H.s) {
+      hist_add(&H, tend, x0, NULL);
+      hist_add(&H, tend, xc, y);
+    }
     if (rows_here) {
       add_row(tab, s, ip, trow, bp_here ? tend + c.delta : tend, xc, y, row);
       if (grid) gi++;
@@ -835,6 +949,16 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     hlast = 0;
   }
 done:
+  if (H.s) {
+    s->delay = NULL;
+    s->delay_user = NULL;
+    vec_free(H.t);
+    vec_free(H.x);
+    vec_free(H.xd);
+    free(H.xs);
+    free(H.xds);
+    for (int k = 0; k < 4; k++) free(H.vals[k]);
+  }
   if (F.f) {
     if (!status && F.next >= F.N) four_finish(&F, four);
     free(F.f);
