@@ -186,15 +186,24 @@ done
 # ---- fuzz corpus replay ---------------------------------------------------------------------------
 
 if [ -x "$BUILD/fuzz_replay" ]; then
-  find tests/fuzz/corpus tests/fuzz/crashes -type f 2>/dev/null | sort >"$tmp/fuzz.list"
-  while IFS= read -r f; do
-    run "$BUILD/fuzz_replay" "$f"
+  # one process per folder: thousands of inputs replay in seconds
+  for dir in tests/fuzz/corpus tests/fuzz/crashes; do
+    [ -d "$dir" ] || continue
+    find "$dir" -type f | sort >"$tmp/fuzz.list"
+    [ -s "$tmp/fuzz.list" ] || continue
+    count=$(wc -l <"$tmp/fuzz.list")
+    saved=$LIMIT
+    LIMIT=300
+    timeout "$LIMIT" xargs "$BUILD/fuzz_replay" <"$tmp/fuzz.list" >"$OUT" 2>"$ERR"
+    rc=$?
+    LIMIT=$saved
     if [ "$rc" -eq 0 ]; then
-      pass "fuzz $f"
+      pass "fuzz replay $dir ($count inputs)"
+      printf '  fuzz: replayed %s inputs of %s\n' "$count" "$dir"
     else
-      fail "fuzz $f" "$(status_text); $(first_line "$ERR")"
+      fail "fuzz replay $dir" "$(status_text); $(first_line "$ERR")"
     fi
-  done <"$tmp/fuzz.list"
+  done
 fi
 
 # ---- the command line -----------------------------------------------------------------------------
