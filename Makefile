@@ -14,7 +14,7 @@ BUILD   ?= build
 OPT     ?= -O2 -g
 WARN    := -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wno-unused-parameter
 CFLAGS  += -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(WARN) $(SAN) -Iinclude -Isrc -I/usr/include/suitesparse
-LDLIBS  += -lklu -lm
+LDLIBS  += -lklu -llapacke -llapack -lopenblas -lpthread -lm
 
 LIB_SRC := $(wildcard src/*.c)
 LIB_OBJ := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)
@@ -58,7 +58,7 @@ fuzz: build-fuzz/fuzz_front
 
 build-fuzz/fuzz_front: tests/fuzz/fuzz_front.c $(LIB_SRC) $(wildcard src/*.h)
 	@mkdir -p build-fuzz
-	clang $(FUZZ_FLAGS) tests/fuzz/fuzz_front.c $(LIB_SRC) -lklu -lm -o $@
+	clang $(FUZZ_FLAGS) tests/fuzz/fuzz_front.c $(LIB_SRC) $(LDLIBS) -o $@
 
 install: $(BUILD)/mpsim $(BUILD)/libmpsim.a
 	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig $(DESTDIR)$(PREFIX)/include \
