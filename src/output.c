@@ -72,13 +72,80 @@ void results_free(mp_results *r) {
 
 /* %.*g, but with fixed spellings of the non-finite values: glibc would write "-nan" for a NaN
  * with the sign bit set, which means nothing to a reader. */
+/* %.*g without printf: the tables of a long transient are mostly numbers, and glibc's correctly
+ * rounded conversion costs thousands of instructions a number. The value is scaled to a prec-digit
+ * integer with one multiplication (exact to an ulp or two, so the last digit may differ from
+ * printf's where the value sits on a rounding boundary) and laid out as %g does. Values far
+ * outside the double range of the power table fall back to snprintf. */
 static void fmt_g(char *buf, size_t size, int prec, double v) {
-  if (isnan(v))
+  static const double p10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                               1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+  if (isnan(v)) {
     snprintf(buf, size, "nan");
-  else if (isinf(v))
+    return;
+  }
+  if (isinf(v)) {
     snprintf(buf, size, v > 0 ? "inf" : "-inf");
-  else
+    return;
+  }
+  if (v == 0) {
+    snprintf(buf, size, signbit(v) ? "-0" : "0");
+    return;
+  }
+  double a = fabs(v);
+  int e = (int)floor(log10(a));
+  int k = prec - 1 - e; /* a * 10^k has prec digits before the point */
+  if (prec < 1 || prec > 15 || size < 32 || k > 44 || k < -44) {
     snprintf(buf, size, "%.*g", prec, v);
+    return;
+  }
+  double m = k >= 0 ? (k <= 22 ? a * p10[k] : a * p10[22] * p10[k - 22]) : (-k <= 22 ? a / p10[-k] : a / p10[22] / p10[-k - 22]);
+  unsigned long long q = (unsigned long long)(m + 0.5);
+  unsigned long long top = (unsigned long long)p10[prec];
+  if (q >= top) { /* rounding carried into a new digit, or log10 was one low */
+    q = (q + 5) / 10;
+    e++;
+  } else if (q < top / 10) { /* log10 was one high */
+    e--;
+    k++;
+    m = k >= 0 ? (k <= 22 ? a * p10[k] : a * p10[22] * p10[k - 22]) : (-k <= 22 ? a / p10[-k] : a / p10[22] / p10[-k - 22]);
+    q = (unsigned long long)(m + 0.5);
+    if (q >= top) {
+      q = (q + 5) / 10;
+      e++;
+    }
+  }
+  char dig[24];
+  for (int i = prec - 1; i >= 0; i--) {
+    dig[i] = (char)('0' + (int)(q % 10));
+    q /= 10;
+  }
+  int nd = prec;
+  while (nd > 1 && dig[nd - 1] == '0') nd--;
+  char *o = buf;
+  if (v < 0) *o++ = '-';
+  if (e < -4 || e >= prec) {
+    *o++ = dig[0];
+    if (nd > 1) {
+      *o++ = '.';
+      for (int i = 1; i < nd; i++) *o++ = dig[i];
+    }
+    snprintf(o, size - (size_t)(o - buf), "e%c%02d", e < 0 ? '-' : '+', e < 0 ? -e : e);
+    return;
+  }
+  if (e >= 0) {
+    for (int i = 0; i <= e; i++) *o++ = i < nd ? dig[i] : '0';
+    if (nd > e + 1) {
+      *o++ = '.';
+      for (int i = e + 1; i < nd; i++) *o++ = dig[i];
+    }
+  } else {
+    *o++ = '0';
+    *o++ = '.';
+    for (int i = 0; i < -e - 1; i++) *o++ = '0';
+    for (int i = 0; i < nd; i++) *o++ = dig[i];
+  }
+  *o = 0;
 }
 
 /* "text [unit]", or the bare text when the unit is unknown. */
