@@ -130,7 +130,13 @@ static void fmt_g(char *buf, size_t size, int prec, double v) {
       *o++ = '.';
       for (int i = 1; i < nd; i++) *o++ = dig[i];
     }
-    snprintf(o, size - (size_t)(o - buf), "e%c%02d", e < 0 ? '-' : '+', e < 0 ? -e : e);
+    int ae = e < 0 ? -e : e;
+    *o++ = 'e';
+    *o++ = e < 0 ? '-' : '+';
+    if (ae >= 100) *o++ = (char)('0' + ae / 100);
+    *o++ = (char)('0' + ae / 10 % 10);
+    *o++ = (char)('0' + ae % 10);
+    *o = 0;
     return;
   }
   if (e >= 0) {

@@ -402,8 +402,8 @@ static double now_s(void) {
 
 /* The piecewise-constant "modes" of the model (comparison results, signs, floor values, which
  * side of a table corner an argument is on) change exactly where an expression jumps or kinks.
- * After each step their values at its end are compared with those at its start (and at three
- * points inside, for a double crossing); a change is located by bisection on the interpolating
+ * After each step their values at its end are compared with those at its start (and at its
+ * midpoint, for a double crossing); a change is located by bisection on the interpolating
  * polynomial to 1e-12 of the run, the step is cut there and the integration restarts. */
 typedef struct events {
   item_prog *prog;
@@ -442,8 +442,8 @@ static int ev_locate(mp_system *s, events *E, const bdf *b, double ta, double tb
   if (ev_differs(E, E->at_start, E->probe) < 0) {
     /* a change and its undoing inside one step: look between */
     end = NAN;
-    for (int k = 1; k <= 3 && isnan(end); k++) {
-      double tm = ta + (tb - ta) * k / 4;
+    for (int k = 1; k <= 1 && isnan(end); k++) {
+      double tm = ta + (tb - ta) * k / 2;
       ev_modes_at(s, E, b, tm, E->probe);
       if (ev_differs(E, E->at_start, E->probe) >= 0) end = tm;
     }
