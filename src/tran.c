@@ -418,9 +418,13 @@ typedef struct events {
   double tol;
 } events;
 
+/* Modes come from the residuals, which read only unknowns and their derivatives: no output
+ * definitions to evaluate first. */
 static void ev_modes(mp_system *s, events *E, double t, const double *x, const double *xd, double *out) {
-  items_eval(s, E->prog, t, x, xd);
-  memcpy(out, E->prog->out, sizeof(double) * (size_t)E->n);
+  form_set(s, t, x, xd);
+  s->vals[s->src_var] = 1;
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
+  xprog_eval(E->prog->prog, &ev, out);
 }
 
 static void ev_modes_at(mp_system *s, events *E, const bdf *b, double t, double *out) {
@@ -501,7 +505,9 @@ static int ev_predict(mp_system *s, events *E, const bdf *b, double t, double h,
   ev_modes_at(s, E, b, tp, E->probe);
   if (ev_differs(E, E->at_start, E->probe) < 0) return 0;
   double l = t, u = tp;
-  for (int k = 0; k < 80 && u - l > E->tol; k++) {
+  /* a guess to land on needs only a few digits relative to how far away it is: each landing
+   * brings the next extrapolation closer, until the switching point is within tolerance */
+  for (int k = 0; k < 80 && u - l > E->tol && u - l > 1e-3 * (u - t); k++) {
     double mid = 0.5 * (l + u);
     if (mid <= l || mid >= u) break;
     ev_modes_at(s, E, b, mid, E->probe);
@@ -522,7 +528,7 @@ static void ev_accept(mp_system *s, events *E, const bdf *b, double ta, double t
     int stable = E->probe[k] == E->at_start[k];
     for (int j = 1; j <= 3 && stable; j++) {
       bdf_interp(b, ta + (tb - ta) * j / 4, E->xs, E->xds);
-      items_eval(s, E->prog, ta + (tb - ta) * j / 4, E->xs, E->xds);
+      ev_modes(s, E, ta + (tb - ta) * j / 4, E->xs, E->xds, E->prog->out);
       stable = E->prog->out[k] == E->at_start[k];
     }
     if (stable) E->held[k] = 0;
