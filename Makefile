@@ -5,6 +5,7 @@
 #   make asan         the same tests with AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/)
 #   make fuzz         build the libFuzzer target build-fuzz/fuzz_front (needs clang)
 #   make install      install mpsim, libmpsim.a, mpsim.h, mpsim.pc and the man page under PREFIX
+#   make gallery      draw the plots of docs/gallery.md from the examples (needs gnuplot)
 #
 # Variables: CC, PREFIX (/usr/local), BUILD (build), SAN (sanitizer flags for BUILD).
 
@@ -21,7 +22,7 @@ LIB_OBJ := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)
 UNIT_SRC := $(wildcard tests/unit/test_*.c)
 UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 
-.PHONY: all test asan fuzz install clean unit
+.PHONY: all test asan fuzz install clean unit gallery
 
 all: $(BUILD)/mpsim
 
@@ -68,6 +69,9 @@ install: $(BUILD)/mpsim $(BUILD)/libmpsim.a
 	install -m 644 include/mpsim.h $(DESTDIR)$(PREFIX)/include/mpsim.h
 	install -m 644 docs/mpsim.1 $(DESTDIR)$(PREFIX)/share/man/man1/mpsim.1
 	sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@VERSION@|0.1.0|g' mpsim.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/mpsim.pc
+
+gallery: $(BUILD)/mpsim
+	sh docs/gallery.sh $(BUILD)/mpsim
 
 clean:
 	rm -rf build build-asan build-fuzz

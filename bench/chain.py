@@ -25,15 +25,18 @@ For each N the script
      abs error over the outputs and the 1001 PRINT points is <= --target; when the default already
      meets the target, also at rtol 10x looser each time while it still does; the comparison row
      is the loosest rtol that meets the target;
-  4. runs ngspice with TMAX = TSTEP halved each time (from 0.01 s) until its max abs error, over
-     the same outputs at ngspice's own time points (no interpolation, which favours ngspice), is
-     <= the error mpsim reached in its comparison row; a run longer than --ng-timeout (120 s) ends
-     the sweep for that N (the table says so);
+  4. runs ngspice (.tran TSTEP 10 0 TMAX uic, TSTEP = TMAX, method trap by default) along two
+     ladders until its max abs error, over the same outputs at ngspice's own time points (no
+     interpolation, which favours ngspice), is <= the error mpsim reached in its comparison row:
+     TMAX halved from 0.01 s at ngspice's default reltol 1e-3, and reltol 1e-4, 1e-5, ... at
+     TMAX 0.01 s; the comparison uses the fastest run of either ladder that reaches the error (at
+     N <= 100 the TMAX ladder tends to win, at N >= 1000 the reltol one). A ladder stops at a run
+     slower than the best so far or longer than --ng-timeout (120 s; the tables say so);
   5. prints Markdown tables and writes them to bench/results.md (or --results FILE).
 
 Wall times are those of whole processes (time.perf_counter around the subprocess: start-up,
 parsing, analysis, writing the results), for both tools; a run shorter than 2 s is repeated
-(--repeat, 3) and the fastest kept. mpsim's own analysis time (wall_time_s of its JSON) is shown
+(--repeat, 5) and the fastest kept. mpsim's own analysis time (wall_time_s of its JSON) is shown
 as well, and "ms/step" divides it by the accepted steps.
 """
 import argparse
@@ -42,6 +45,7 @@ import hashlib
 import json
 import math
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -167,17 +171,24 @@ def exact_dense(n, t):
 # ---- running the tools -----------------------------------------------------------------------
 
 def timed(cmd, cwd, repeat, timeout=None):
-    """Runs cmd; returns (best wall time, CompletedProcess of the last run). Repeats short runs."""
-    best, proc = math.inf, None
+    """Runs cmd; returns (best wall time, best CPU time, CompletedProcess of the last run).
+
+    CPU time is user + system of the child (getrusage of the waited-for children before and after;
+    the benchmark runs one child at a time): on a loaded machine it varies much less than wall.
+    Runs shorter than 2 s are repeated up to `repeat` times."""
+    best, best_cpu, proc = math.inf, math.inf, None
     for r in range(max(1, repeat)):
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                               timeout=timeout)
         dt = time.perf_counter() - t0
-        best = min(best, dt)
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
+        best, best_cpu = min(best, dt), min(best_cpu, cpu)
         if proc.returncode != 0 or dt > 2.0:
             break
-    return best, proc
+    return best, best_cpu, proc
 
 
 def run_mpsim(mpsim, n, d, rtol, repeat, cols):
@@ -187,17 +198,24 @@ def run_mpsim(mpsim, n, d, rtol, repeat, cols):
     cmd = [mpsim, "run", f"{stem}.dyn", "-o", out, "--quiet"]
     if rtol:
         cmd += ["--rtol", f"{rtol:g}"]
-    wall, proc = timed(cmd, d, repeat)
-    if proc.returncode != 0:
-        raise RuntimeError(f"mpsim failed ({proc.returncode}): {proc.stderr.decode()[-2000:]}")
-    with open(os.path.join(out, f"{stem}.json")) as f:
-        stats = json.load(f)["analyses"][0]["statistics"]
+    wall, cpu, stats = math.inf, math.inf, None
+    for r in range(max(1, repeat)):  # the fastest of `repeat` runs, for each of the times
+        w, c, proc = timed(cmd, d, 1)
+        if proc.returncode != 0:
+            raise RuntimeError(f"mpsim failed ({proc.returncode}): {proc.stderr.decode()[-2000:]}")
+        with open(os.path.join(out, f"{stem}.json")) as f:
+            st = json.load(f)["analyses"][0]["statistics"]
+        wall, cpu = min(wall, w), min(cpu, c)
+        if stats is None or st["wall_time_s"] < stats["wall_time_s"]:
+            stats = st
+        if w > 2.0:
+            break
     csv = os.path.join(out, f"{stem}.1.tr.csv")
     with open(csv) as f:
         header = [h.split(" [")[0] for h in f.readline().strip().split(",")]
     data = np.loadtxt(csv, delimiter=",", skiprows=1)
     idx = [header.index(c) for c in cols]
-    return wall, stats, data[:, 0], data[:, idx].T
+    return wall, cpu, stats, data[:, 0], data[:, idx].T
 
 
 def run_ngspice(ngspice, n, d, tmax, opts, repeat, timeout):
@@ -207,11 +225,11 @@ def run_ngspice(ngspice, n, d, tmax, opts, repeat, timeout):
     txt = os.path.join(d, f"{stem}.txt")
     if os.path.exists(txt):
         os.remove(txt)
-    wall, proc = timed([ngspice, "-b", f"{stem}.cir"], d, repeat, timeout)
+    wall, cpu, proc = timed([ngspice, "-b", f"{stem}.cir"], d, repeat, timeout)
     if proc.returncode != 0 or not os.path.exists(txt):
         raise RuntimeError(f"ngspice failed ({proc.returncode}): {proc.stderr.decode()[-2000:]}")
     data = np.loadtxt(txt, skiprows=1)
-    return wall, data[:, 0], data[:, 1:4].T
+    return wall, cpu, data[:, 0], data[:, 1:4].T
 
 
 # ---- the benchmark ---------------------------------------------------------------------------
@@ -228,17 +246,17 @@ def bench_one(n, a, d, log):
             raise RuntimeError(f"N={n}: the two exact solutions disagree by {dev:g}")
 
     def mp(rtol):
-        wall, st, t, y = run_mpsim(a.mpsim, n, d, rtol, a.repeat, cols)
+        wall, cpu, st, t, y = run_mpsim(a.mpsim, n, d, rtol, a.repeat, cols)
         if len(t) != NPRINT + 1 or np.max(np.abs(t - tg)) > 1e-9:
             raise RuntimeError("mpsim's PRINT grid is not the expected one")
         errs = np.max(np.abs(y - ref_grid), axis=1)
-        row = dict(rtol=rtol or 1e-6, default=rtol is None, wall=wall, steps=st["steps"],
+        row = dict(rtol=rtol or 1e-6, default=rtol is None, wall=wall, cpu=cpu, steps=st["steps"],
                    rejected=st["rejected_steps"], newton=st["newton_iterations"],
                    lu=st["lu_factorisations"], analysis=st["wall_time_s"], err=float(errs.max()),
                    errs=[float(e) for e in errs])
         row["ms_step"] = 1e3 * row["analysis"] / max(1, row["steps"])
         log(f"N={n}: mpsim rtol {row['rtol']:g}{' (default)' if row['default'] else ''}: "
-            f"{row['steps']} steps, {row['newton']} Newton, {row['lu']} LU, wall {wall:.3f} s "
+            f"{row['steps']} steps, {row['newton']} Newton, {row['lu']} LU, wall {wall:.3f} s, cpu {cpu:.3f} s "
             f"(analysis {row['analysis']:.3f} s), max error {row['err']:.2e} "
             f"(vN {errs[0]:.1e}, vmid {errs[1]:.1e}, xN {errs[2]:.1e})")
         return row
@@ -264,25 +282,32 @@ def bench_one(n, a, d, log):
     ng_note = ""
     if a.ngspice and n <= a.ng_max_n:
         goal = chosen["err"]
-        tmax = 10 * T_END / NPRINT
-        while True:
-            try:
-                wall, t, y = run_ngspice(a.ngspice, n, d, tmax, a.ng_options, a.repeat, a.ng_timeout)
-            except subprocess.TimeoutExpired:
-                ng_note = f"a run at TMAX = {tmax:.3g} s exceeded {a.ng_timeout:g} s; stopped"
-                log(f"N={n}: ngspice TMAX {tmax:.3g}: > {a.ng_timeout:g} s, stopped")
-                break
-            errs = np.max(np.abs(y - exact_modal(n, t)), axis=1)
-            r = dict(tmax=tmax, wall=wall, points=len(t), err=float(errs.max()))
-            ng.append(r)
-            log(f"N={n}: ngspice TMAX {tmax:.3g}: {len(t)} points, wall {wall:.3f} s, max error "
-                f"{r['err']:.2e} (vN {errs[0]:.1e}, vmid {errs[1]:.1e}, xN {errs[2]:.1e})")
-            if r["err"] <= goal:
-                break
-            if tmax < a.ng_min_tmax:
-                ng_note = f"TMAX below {a.ng_min_tmax:g} s did not reach the error; stopped"
-                break
-            tmax /= 2
+        best = math.inf  # CPU time of the fastest run so far that reached the goal
+        # two ladders, each cheap to dear: TMAX halved at ngspice's default reltol, and reltol
+        # divided by 10 at TMAX = the PRINT interval; a ladder stops at the goal, at a run slower
+        # than the best run so far (later ones are slower still), or at a run over the timeout
+        ladders = [[(1e-3, T_END / NPRINT / 2 ** i) for i in range(a.ng_halvings + 1)],
+                   [(10.0 ** -e, T_END / NPRINT) for e in range(4, 11)]]
+        for ladder in ladders:
+            for reltol, tmax in ladder:
+                opts = f"method={a.ng_method} reltol={reltol:g}"
+                try:
+                    wall, cpu, t, y = run_ngspice(a.ngspice, n, d, tmax, opts, a.repeat, a.ng_timeout)
+                except subprocess.TimeoutExpired:
+                    ng_note = f"a run ({opts}, TMAX {tmax:.3g} s) exceeded {a.ng_timeout:g} s"
+                    log(f"N={n}: ngspice {opts} TMAX {tmax:.3g}: > {a.ng_timeout:g} s, ladder stopped")
+                    ng.append(dict(opts=opts, tmax=tmax, wall=math.inf, cpu=math.inf, points=0, err=math.inf))
+                    break
+                errs = np.max(np.abs(y - exact_modal(n, t)), axis=1)
+                r = dict(opts=opts, tmax=tmax, wall=wall, cpu=cpu, points=len(t), err=float(errs.max()))
+                ng.append(r)
+                log(f"N={n}: ngspice {opts} TMAX {tmax:.3g}: {len(t)} points, wall {wall:.3f} s, cpu {cpu:.3f} s, max error "
+                    f"{r['err']:.2e} (vN {errs[0]:.1e}, vmid {errs[1]:.1e}, xN {errs[2]:.1e})")
+                if r["err"] <= goal:
+                    best = min(best, cpu)
+                    break
+                if cpu > best:
+                    break
     elif a.ngspice:
         ng_note = f"not run (N > --ng-max-n {a.ng_max_n})"
     return dict(n=n, mpsim=runs, chosen=chosen, ngspice=ng, ng_note=ng_note)
@@ -292,45 +317,60 @@ def fmt_t(s):
     return f"{s:.3g}" if s >= 0.01 else f"{s:.2g}"
 
 
+def ng_best(R):
+    """ngspice's fastest run (CPU time) whose error is at most mpsim's in its comparison row."""
+    ok = [r for r in R["ngspice"] if r["err"] <= R["chosen"]["err"]]
+    return min(ok, key=lambda r: r["cpu"]) if ok else None
+
+
 def tables(results, a):
     out = []
     out.append(f"### Summary (target max error {a.target:g})\n")
-    out.append("| N | mpsim rtol | steps | Newton it. | LU | mpsim wall [s] | analysis [s] | ms/step "
-               "| max error | ngspice TMAX [s] | ngspice points | ngspice wall [s] | ngspice max error "
-               "| ngspice wall / mpsim wall |")
-    out.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    out.append("mpsim: the loosest rtol that meets the target; ngspice: its fastest run (CPU time) whose max "
+               "error is at most mpsim's. Times are whole processes; \"analysis\" is mpsim's own transient "
+               "time (JSON wall_time_s) and ms/step divides it by the steps.\n")
+    out.append("| N | mpsim rtol | steps | Newton it. | LU | mpsim wall [s] | mpsim CPU [s] | analysis [s] "
+               "| ms/step | mpsim max error | ngspice settings | ngspice points | ngspice wall [s] "
+               "| ngspice CPU [s] | ngspice max error | wall ratio ngspice/mpsim | CPU ratio ngspice/mpsim |")
+    out.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|")
     for R in results:
-        c = R["chosen"]
-        g = R["ngspice"][-1] if R["ngspice"] and R["ngspice"][-1]["err"] <= c["err"] else None
+        c, g = R["chosen"], ng_best(R)
         if g:
-            ng = (f"{g['tmax']:.3g} | {g['points']} | {fmt_t(g['wall'])} | {g['err']:.2e} | "
-                  f"{g['wall'] / c['wall']:.1f}")
+            ng = (f"{g['opts']}, TMAX {g['tmax']:.3g} | {g['points']} | {fmt_t(g['wall'])} | {fmt_t(g['cpu'])} | "
+                  f"{g['err']:.2e} | {g['wall'] / c['wall']:.1f} | {g['cpu'] / c['cpu']:.1f}")
         else:
-            best = min(R["ngspice"], key=lambda r: r["err"]) if R["ngspice"] else None
+            done = [r for r in R["ngspice"] if r["points"]]
+            best = min(done, key=lambda r: r["err"]) if done else None
             why = R["ng_note"] or "not reached"
-            ng = (f"— | — | — | best {best['err']:.2e} at TMAX {best['tmax']:.3g} in {fmt_t(best['wall'])} s; "
-                  f"{why} | —" if best else f"— | — | — | {why} | —")
-        out.append(f"| {R['n']} | {c['rtol']:g}{' (default)' if c['default'] else ''} | {c['steps']} | "
-                   f"{c['newton']} | {c['lu']} | {fmt_t(c['wall'])} | {fmt_t(c['analysis'])} | "
+            ng = (f"not reached: best {best['err']:.2e} ({best['opts']}, TMAX {best['tmax']:.3g}, "
+                  f"{fmt_t(best['wall'])} s); {why} | — | — | — | — | — | —" if best
+                  else f"{why} | — | — | — | — | — | —")
+        cmark = "" if c["err"] <= a.target else " (target not met)"
+        out.append(f"| {R['n']} | {c['rtol']:g}{' (default)' if c['default'] else ''}{cmark} | {c['steps']} | "
+                   f"{c['newton']} | {c['lu']} | {fmt_t(c['wall'])} | {fmt_t(c['cpu'])} | {fmt_t(c['analysis'])} | "
                    f"{c['ms_step']:.3g} | {c['err']:.2e} | {ng} |")
     out.append("\n### Every mpsim run\n")
-    out.append("| N | rtol | steps | rejected | Newton it. | LU | wall [s] | analysis [s] | ms/step "
+    out.append("| N | rtol | steps | rejected | Newton it. | LU | wall [s] | CPU [s] | analysis [s] | ms/step "
                "| error v_N | error v_mid | error x_N |")
-    out.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    out.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for R in results:
         for r in R["mpsim"]:
             e = r["errs"]
             out.append(f"| {R['n']} | {r['rtol']:g}{' (default)' if r['default'] else ''} | {r['steps']} | "
-                       f"{r['rejected']} | {r['newton']} | {r['lu']} | {fmt_t(r['wall'])} | "
+                       f"{r['rejected']} | {r['newton']} | {r['lu']} | {fmt_t(r['wall'])} | {fmt_t(r['cpu'])} | "
                        f"{fmt_t(r['analysis'])} | {r['ms_step']:.3g} | {e[0]:.1e} | {e[1]:.1e} | {e[2]:.1e} |")
-    out.append(f"\n### Every ngspice run (`.options {a.ng_options}`, TSTEP = TMAX)\n")
-    out.append("| N | TMAX [s] | time points | wall [s] | max error |")
-    out.append("|---:|---:|---:|---:|---:|")
+    out.append(f"\n### Every ngspice run (TSTEP = TMAX; error at ngspice's own time points)\n")
+    out.append("| N | .options | TMAX [s] | time points | wall [s] | CPU [s] | max error |")
+    out.append("|---:|---|---:|---:|---:|---:|---:|")
     for R in results:
         for r in R["ngspice"]:
-            out.append(f"| {R['n']} | {r['tmax']:.3g} | {r['points']} | {fmt_t(r['wall'])} | {r['err']:.2e} |")
-        if R["ng_note"]:
-            out.append(f"| {R['n']} | {R['ng_note']} | | | |")
+            if r["points"]:
+                out.append(f"| {R['n']} | {r['opts']} | {r['tmax']:.3g} | {r['points']} | {fmt_t(r['wall'])} | "
+                           f"{fmt_t(r['cpu'])} | {r['err']:.2e} |")
+            else:
+                out.append(f"| {R['n']} | {r['opts']} | {r['tmax']:.3g} | — | > {a.ng_timeout:g} (stopped) | — | — |")
+        if R["ng_note"] and not any(not r["points"] for r in R["ngspice"]):
+            out.append(f"| {R['n']} | {R['ng_note']} | | | | | |")
     return "\n".join(out) + "\n"
 
 
@@ -363,12 +403,11 @@ def main():
     ap.add_argument("--ngspice", default="ngspice", help="ngspice command; '' skips ngspice")
     ap.add_argument("--target", type=float, default=1e-4, help="max abs error mpsim must reach")
     ap.add_argument("--keep", metavar="DIR", help="write the problem files and results here and keep them")
-    ap.add_argument("--repeat", type=int, default=3, help="runs shorter than 2 s: best of this many")
-    ap.add_argument("--ng-options", default="method=trap reltol=1e-3",
-                    help="ngspice .options line (default: %(default)s)")
+    ap.add_argument("--repeat", type=int, default=5, help="runs shorter than 2 s: best of this many")
+    ap.add_argument("--ng-method", default="trap", help="ngspice integration method (trap or gear)")
     ap.add_argument("--ng-timeout", type=float, default=120, help="seconds; a longer ngspice run ends its sweep")
     ap.add_argument("--ng-max-n", type=int, default=10**9, help="run ngspice only up to this N")
-    ap.add_argument("--ng-min-tmax", type=float, default=1e-6, help="smallest TMAX the sweep tries")
+    ap.add_argument("--ng-halvings", type=int, default=8, help="how many times the TMAX ladder halves TMAX")
     ap.add_argument("--results", default=os.path.join(HERE, "results.md"), help="Markdown output file")
     a = ap.parse_args()
     sizes = [int(s.replace("_", "")) for s in a.sizes.split(",") if s.strip()]

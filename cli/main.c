@@ -3,6 +3,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #include "mpsim.h"
 
@@ -16,12 +17,13 @@ static const char usage_text[] =
     "options:\n"
     "  -o DIR          write result files (CSV per analysis, JSON summary) into DIR\n"
     "  --dynast        also write the classic DIR/STEM.O result file\n"
-    "  --plot SPEC     draw the results (FILE.svg, FILE.png, FILE.pdf, - for the terminal, x:y pairs)\n"
+    "  --plot SPEC     draw the results through gnuplot: FILE.svg, FILE.png, FILE.pdf, - (the\n"
+    "                  terminal), items, x:y pairs, points (details: mpsim run --help)\n"
     "  -D name=value   override a parameter (repeatable)\n"
     "  -L DIR          search DIR for submodel libraries NAME.dyn (repeatable)\n"
     "  --rtol X        relative tolerance of the transient analysis (default 1e-6)\n"
     "  --atol X        absolute tolerance (default 1e-9)\n"
-    "  --quiet         no progress line, no notes\n"
+    "  --quiet, -q     no progress line, no notes\n"
     "  --version       print the version\n"
     "  --help          print this help\n"
     "\n"
@@ -31,7 +33,36 @@ static const char usage_text[] =
 static const char *const command_help[][2] = {
     {"run", "usage: mpsim [run] FILE [options]\n"
             "Parses and elaborates FILE, then runs its analysis sections (*TR, *AC, *PZ, *TRA, *FRE)\n"
-            "in file order and prints their tables; -o DIR writes CSV files and a JSON summary.\n"},
+            "in file order and prints their tables; -o DIR writes CSV files and a JSON summary.\n"
+            "\n"
+            "options:\n"
+            "  -o DIR          write DIR/STEM.N.KIND.csv per analysis, DIR/STEM.json (N = section)\n"
+            "  --dynast        also write the classic result file DIR/STEM.O\n"
+            "  --plot SPEC     draw the results through gnuplot (repeatable; see below)\n"
+            "  -D name=value   override a parameter (repeatable)\n"
+            "  -L DIR          search DIR for submodel libraries NAME.dyn (repeatable)\n"
+            "  --rtol X        relative tolerance of the transient analysis (default 1e-6)\n"
+            "  --atol X        absolute tolerance (default 1e-9)\n"
+            "  --quiet, -q     no progress line, no notes\n"
+            "\n"
+            "--plot SPEC is a comma-separated list of:\n"
+            "  FILE.svg, FILE.png, FILE.pdf   the picture (default STEM.svg, in DIR with -o DIR)\n"
+            "  -              draw in the terminal\n"
+            "  item           draw only the items named (as printed; case and spaces ignored)\n"
+            "  a+b            draw items a and b in one panel whatever their units\n"
+            "  x:y            draw item y against item x (trajectory, phase plane)\n"
+            "  points         mark the computed points\n"
+            "Items are drawn against time (*TR, *TRA), the swept parameter (DC sweep), as a Bode\n"
+            "diagram (*AC, *FRE) or as a pole-zero map (*PZ, with -o DIR); one panel per unit, one\n"
+            "curve per value of a SWEEP. Beside FILE.svg mpsim leaves FILE.dat (the numbers) and\n"
+            "FILE.gp (the gnuplot script: edit it and run 'gnuplot FILE.gp' in that folder). With\n"
+            "several analyses, FILE.svg becomes FILE.N.KIND.svg for each. gnuplot is the Debian or\n"
+            "Ubuntu package gnuplot-nox.\n"
+            "\n"
+            "examples:\n"
+            "  mpsim examples/quarter_car.dyn --plot quarter_car.svg\n"
+            "  mpsim examples/m4_dry_friction.dyn --plot xB:Bx,phase.png\n"
+            "  mpsim examples/m7_4_seismograph.dyn -o out --plot -\n"},
     {"check", "usage: mpsim check FILE [-D name=value] [-L DIR]\n"
               "Parses and elaborates FILE and reports every error it finds as\n"
               "  file:line:col: error: message\n"
@@ -50,6 +81,50 @@ static int usage_error(const char *msg, const char *arg) {
   fprintf(stderr, "mpsim: %s%s%s\n", msg, arg ? " " : "", arg ? arg : "");
   fprintf(stderr, "Try 'mpsim --help'.\n");
   return MP_USAGE_ERROR;
+}
+
+/* Whether the word of a --plot SPEC that looks like a file name is one mpsim can draw: the full
+ * check is the library's (plot.h), after the run; this one fails before a long run starts. */
+static int plot_word_ok(const char *w, size_t n) {
+  static const char *const ext[] = {".svg", ".png", ".pdf"};
+  while (n && (*w == ' ' || *w == '\t')) w++, n--;
+  while (n && (w[n - 1] == ' ' || w[n - 1] == '\t')) n--;
+  if (!memchr(w, '/', n) && !memchr(w, '.', n)) return 1;
+  for (size_t k = 0; k < 3; k++)
+    if (n > 4 && strncasecmp(w + n - 4, ext[k], 4) == 0) return 1;
+  if (memchr(w, '/', n)) return 0;
+  static const char *const bad[] = {".jpg", ".jpeg", ".gif", ".eps", ".ps", ".bmp", ".tif", ".tiff", ".webp", ".html"};
+  for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+    size_t m = strlen(bad[k]);
+    if (n > m && strncasecmp(w + n - m, bad[k], m) == 0) return 0;
+  }
+  return 1;
+}
+
+/* --plot SPEC, repeatable: the specs are joined with commas. */
+static int add_plot(char **plot, const char *spec) {
+  int depth = 0;
+  const char *w = spec;
+  for (const char *p = spec;; p++) {
+    if (*p == '(') depth++;
+    else if (*p == ')' && depth) depth--;
+    if (*p == 0 || (*p == ',' && depth == 0)) {
+      if (!plot_word_ok(w, (size_t)(p - w))) {
+        fprintf(stderr, "mpsim: --plot: cannot draw '%.*s': a plot file name ends in .svg, .png or .pdf "
+                        "(or is - for the terminal)\n", (int)(p - w), w);
+        return MP_USAGE_ERROR;
+      }
+      if (!*p) break;
+      w = p + 1;
+    }
+  }
+  size_t old = *plot ? strlen(*plot) : 0, n = strlen(spec);
+  char *s = realloc(*plot, old + n + 2);
+  if (!s) return MP_USAGE_ERROR;
+  if (old) s[old++] = ',';
+  memcpy(s + old, spec, n + 1);
+  *plot = s;
+  return MP_OK;
 }
 
 static int print_help(const char *cmd) {
@@ -71,6 +146,7 @@ int main(int argc, char **argv) {
   mp_session *s = mp_session_new();
   int status = MP_OK;
   mp_run_options ro = {0};
+  char *plot = NULL;
   for (; i < argc; i++) {
     const char *a = argv[i];
     int has_value = i + 1 < argc;
@@ -96,8 +172,7 @@ int main(int argc, char **argv) {
       } else if (strcmp(a, "-o") == 0) {
         ro.outdir = argv[++i];
       } else if (strcmp(a, "--plot") == 0) {
-        i++;
-        fprintf(stderr, "mpsim: --plot is not supported yet (plots come with a later release); ignored\n");
+        status = add_plot(&plot, argv[++i]);
       } else {
         char *end;
         double v = strtod(argv[++i], &end);
@@ -105,6 +180,8 @@ int main(int argc, char **argv) {
         else if (strcmp(a, "--rtol") == 0) ro.rtol = v;
         else ro.atol = v;
       }
+    } else if (strncmp(a, "--plot=", 7) == 0) {
+      status = add_plot(&plot, a + 7);
     } else if (strcmp(a, "--dynast") == 0) {
       ro.dynast = 1;
     } else if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
@@ -122,8 +199,10 @@ int main(int argc, char **argv) {
   if (status) {
     mp_session_print_diagnostics(s, stderr);
     mp_session_free(s);
+    free(plot);
     return status;
   }
+  ro.plot = plot;
   if (!cmd) cmd = "run";
   status = mp_session_load(s, file);
   mp_session_print_diagnostics(s, stderr);
@@ -145,5 +224,6 @@ int main(int argc, char **argv) {
     fprintf(stderr, "mpsim: %d error%s in %s\n", n, n == 1 ? "" : "s", file);
   }
   mp_session_free(s);
+  free(plot);
   return status;
 }

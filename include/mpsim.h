@@ -69,6 +69,7 @@ typedef struct mp_run_options {
   int dynast;           /* --dynast: also DIR/STEM.O */
   int quiet;            /* --quiet */
   double rtol, atol;    /* --rtol, --atol; 0 for the defaults */
+  const char *plot;     /* --plot SPEC (FILE.svg|png|pdf, -, items, x:y, points); NULL for none */
 } mp_run_options;
 
 /* Runs every analysis section in file order, prints the tables to out and writes the files.

@@ -13,6 +13,7 @@
 #include <sys/stat.h>
 
 #include "analysis.h"
+#include "plot.h"
 #include "run.h"
 
 static const char *col_unit(const char *u) { return u && *u ? u : NULL; }
@@ -318,10 +319,15 @@ int run_model(const run_input *in, mp_diags *d, FILE *out) {
     int before = res.tables.n;
     switch (sec->kind) {
       case SEC_TR: run_tr_section(&R, k); break;
-      case SEC_AC: not_yet(&R, sec, "the *AC section (frequency response)"); break;
-      case SEC_PZ: not_yet(&R, sec, "the *PZ section (poles and zeros)"); break;
-      case SEC_TRA: not_yet(&R, sec, "the *TRA section (inverse Laplace transform)"); break;
-      case SEC_FRE: not_yet(&R, sec, "the *FRE section (frequency characteristic)"); break;
+      case SEC_AC:
+      case SEC_PZ:
+      case SEC_TRA:
+      case SEC_FRE: {
+        void lin_section(const run_input *, mp_diags *, mp_results *, int, FILE *, int *); /* linear.h */
+        lin_section(in, d, &res, k, out, &R.status);
+        (void)not_yet; /* every section kind runs now: not_yet() can go */
+        break;
+      }
     }
     for (int i = before; i < res.tables.n; i++) {
       mp_table *t = res.tables.v[i];
@@ -353,6 +359,10 @@ int run_model(const run_input *in, mp_diags *d, FILE *out) {
     } else {
       R.status = 3;
     }
+  }
+  if (in->plot && R.status != 1) {
+    int ps = plot_results(&res, in->plot, in->outdir, in->quiet, d);
+    if (ps > R.status) R.status = ps;
   }
   results_free(&res);
   return R.status == 1 ? 1 : R.status;

@@ -14,6 +14,7 @@ typedef struct run_input {
   int dynast;                 /* --dynast */
   int quiet;
   double rtol, atol;          /* --rtol / --atol, 0 when not given */
+  const char *plot;           /* --plot SPEC, or NULL (plot.h) */
 } run_input;
 
 /* Runs the sections in file order, prints their tables to out and writes the files. Returns the

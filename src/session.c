@@ -291,6 +291,6 @@ int mp_session_print_equations(mp_session *s, FILE *f) {
 
 int mp_session_run(mp_session *s, const mp_run_options *o, FILE *out) {
   if (!s->model) return MP_MODEL_ERROR;
-  run_input in = {s->ast, &s->eopts, s->model, o->outdir, o->dynast, o->quiet, o->rtol, o->atol};
+  run_input in = {s->ast, &s->eopts, s->model, o->outdir, o->dynast, o->quiet, o->rtol, o->atol, o->plot};
   return run_model(&in, &s->d, out);
 }

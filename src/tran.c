@@ -24,6 +24,7 @@
 
 #include "analysis.h"
 #include "bdf.h"
+#include "plot.h"
 
 /* ---- items -------------------------------------------------------------------------------------- */
 
@@ -293,28 +294,22 @@ static int cb_solve(void *user, double *b) {
 /* Consistent values at the right limit of t from x0: one implicit Euler step of length h solved
  * for the derivatives y. States keep x0 unless the step moves them (a forced jump). Returns 0,
  * or 1 with *msg. jumped[k] is set for states that jumped. */
-static int consistent_at(tctx *c, double t, double h, const double *x0, double *xc, double *y,
-                         unsigned char *jumped, double rtol, double atol, mp_stats *st, char **msg, int depth) {
+/* One implicit Euler step of length h from x0 at t, solved for y: F(t + h, x0 + h*y, y) = 0.
+ * Returns 0, or 1 with *msg. */
+static int euler_step(tctx *c, double t, double h, const double *x0, double *y, double rtol, double atol,
+                      mp_stats *st, char **msg) {
   mp_system *s = c->s;
   int n = c->n;
   double *x = xmalloc(sizeof(double) * (size_t)(n + 1)), *r = xmalloc(sizeof(double) * (size_t)(n + 1));
   memset(y, 0, sizeof(double) * (size_t)n);
-  int ok = 0, bad = -1;
+  int ok = 0, bad = -1, singular = -2;
   for (int it = 0; it < 30; it++) {
     for (int i = 0; i < n; i++) x[i] = x0[i] + h * y[i];
     if (form_eval(s, t + h, x, y, 1 / h, r, 1, &bad)) break;
     st->newton_iters++;
     st->factorizations++;
-    int bc = -1;
-    if (ls_factor(c->run->ls, s->jac, &bc)) {
-      strbuf b = {0};
-      sb_printf(&b, "the equations are singular at time %g (unknown %s): the initial values cannot be made "
-                "consistent", t, bc >= 0 && bc < n ? s->unk_name[bc] : "?");
-      *msg = sb_take(&b);
-      free(x);
-      free(r);
-      return 1;
-    }
+    if (ls_factor(c->run->ls, s->jac, &singular)) break;
+    singular = -2;
     ls_solve(c->run->ls, r);
     double w = 0;
     for (int i = 0; i < n; i++) {
@@ -327,40 +322,68 @@ static int consistent_at(tctx *c, double t, double h, const double *x0, double *
       break;
     }
   }
-  if (!ok) {
-    strbuf b = {0};
-    if (bad >= 0) {
-      strbuf e = {0};
-      form_eq_name(s, bad, &e);
-      sb_printf(&b, "a value is not finite at time %g in %s: the initial values cannot be made consistent", t, sb_str(&e));
-      sb_free(&e);
-    } else {
-      sb_printf(&b, "Newton's method did not converge while making the values consistent at time %g", t);
+  free(x);
+  free(r);
+  if (ok) return 0;
+  strbuf b = {0};
+  if (singular > -2) {
+    sb_printf(&b, "the equations are singular at time %g (unknown %s): the values cannot be made consistent", t,
+              singular >= 0 && singular < n ? s->unk_name[singular] : "?");
+  } else if (bad >= 0) {
+    strbuf e = {0};
+    form_eq_name(s, bad, &e);
+    sb_printf(&b, "a value is not finite at time %g in %s: the values cannot be made consistent", t, sb_str(&e));
+    sb_free(&e);
+  } else {
+    sb_printf(&b, "Newton's method did not converge while making the values consistent at time %g", t);
+  }
+  *msg = sb_take(&b);
+  return 1;
+}
+
+/* Consistent values at the right limit of t from x0: implicit Euler steps solved for the
+ * derivatives y. A state that moves by the same amount over a step a thousand times shorter
+ * jumps (the constraints force it: a closing switch, an IC that contradicts a constraint); one
+ * whose motion shrinks with the step is continuous and keeps its value. After a jump, a second
+ * pass from the jumped states, with the other unknowns back at their values before it, gives
+ * the derivatives. Returns 0, or 1 with *msg; jumped[k] (when given) marks states that jumped. */
+static int consistent_at(tctx *c, double t, double h, const double *x0, double *xc, double *y,
+                         unsigned char *jumped, double rtol, double atol, mp_stats *st, char **msg, int depth) {
+  mp_system *s = c->s;
+  int n = c->n;
+  if (euler_step(c, t, h, x0, y, rtol, atol, st, msg)) return 1;
+  double *y2 = NULL;
+  if (depth == 0) {
+    int any_diff = 0;
+    for (int i = 0; i < n && !any_diff; i++) any_diff = s->differential[i];
+    if (any_diff) {
+      y2 = xmalloc(sizeof(double) * (size_t)(n + 1));
+      if (euler_step(c, t, h * 1e-3, x0, y2, rtol, atol, st, msg)) {
+        free(y2);
+        return 1;
+      }
     }
-    *msg = sb_take(&b);
-    free(x);
-    free(r);
-    return 1;
   }
   int any_jump = 0;
   for (int i = 0; i < n; i++) {
-    /* smooth motion moves a state by h*x', tiny for h = 1e-9 of the run; a jump moves it by a
-     * finite amount whatever h is (and on the second pass nothing jumps any more) */
     double moved = h * y[i];
-    int jump = !s->differential[i] ||
-               (depth == 0 && fabs(moved) > 1e-6 * (fabs(x0[i]) + fabs(x0[i] + moved)) + 1e3 * atol);
+    int jump = !s->differential[i];
+    if (!jump && y2) {
+      double moved2 = h * 1e-3 * y2[i];
+      jump = fabs(moved2) > 0.1 * fabs(moved) && fabs(moved) > 1e-15 * (fabs(x0[i]) + 1e-300);
+    }
     xc[i] = jump ? x0[i] + moved : x0[i];
     if (s->differential[i] && jump) any_jump = 1;
     if (jumped) jumped[i] = s->differential[i] && jump;
     /* what moved an algebraic unknown or a jumping state is a jump over h, not a derivative */
     if (jump) y[i] = 0;
   }
-  free(x);
-  free(r);
+  free(y2);
   if (any_jump && depth == 0) {
-    /* the states jumped: their derivatives come from a second step after the jump */
+    /* the derivatives after the jump: from the jumped states, with the algebraic unknowns back at
+     * their values before it (not at the impulse the first step needed) */
     double *xs = xmalloc(sizeof(double) * (size_t)(n + 1));
-    memcpy(xs, xc, sizeof(double) * (size_t)n);
+    for (int i = 0; i < n; i++) xs[i] = s->differential[i] ? xc[i] : x0[i];
     int rc = consistent_at(c, t, h, xs, xc, y, NULL, rtol, atol, st, msg, 1);
     free(xs);
     return rc;
@@ -378,6 +401,30 @@ static void add_row(mp_table *t, mp_system *s, item_prog *ip, double time, doubl
   items_eval(s, ip, teval, x, xd);
   row[0] = time;
   memcpy(row + 1, ip->out, sizeof(double) * (size_t)ip->n);
+  table_add_row(t, row);
+}
+
+/* A right-limit row. Evaluated at t, a comparison whose argument is zero there shows its rounded
+ * value; a hair (eps) later along the derivative it shows the branch it takes from t on. A column
+ * is taken from the later evaluation where it jumped: where its change does not grow with the
+ * distance (eps against 2 eps), which continuity would make it do. Elsewhere the value at t
+ * itself stays, exact. */
+static void add_row_right(mp_table *t, mp_system *s, item_prog *ip, double time, double teval, double eps,
+                          const double *x, const double *xd, double *xs, double *row) {
+  int n = ip->n;
+  double *later = row + 1 + n; /* row has room for 2n + 1 values */
+  for (int i = 0; i < s->n; i++) xs[i] = x[i] + 2 * eps * xd[i];
+  items_eval(s, ip, teval + 2 * eps, xs, xd);
+  memcpy(later, ip->out, sizeof(double) * (size_t)n);
+  for (int i = 0; i < s->n; i++) xs[i] = x[i] + eps * xd[i];
+  items_eval(s, ip, teval + eps, xs, xd);
+  memcpy(row + 1, ip->out, sizeof(double) * (size_t)n);
+  items_eval(s, ip, teval, x, xd);
+  row[0] = time;
+  for (int i = 0; i < n; i++) {
+    double a = ip->out[i], d1 = fabs(row[1 + i] - a), d2 = fabs(later[i] - a);
+    if (!(d1 > 0 && d2 < 1.5 * d1)) row[1 + i] = a;
+  }
   table_add_row(t, row);
 }
 
@@ -695,7 +742,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   c.r = xcalloc((size_t)n + 1, sizeof(double));
   double *x0 = xcalloc((size_t)n + 1, sizeof(double)), *xc = xcalloc((size_t)n + 1, sizeof(double));
   double *y = xcalloc((size_t)n + 1, sizeof(double)), *xi = xcalloc((size_t)n + 1, sizeof(double));
-  double *xdi = xcalloc((size_t)n + 1, sizeof(double)), *row = xcalloc((size_t)ip->n + 2, sizeof(double));
+  double *xdi = xcalloc((size_t)n + 1, sizeof(double)), *row = xcalloc((size_t)(2 * ip->n) + 2, sizeof(double));
   unsigned char *given = xcalloc((size_t)n + 1, 1), *jumped = xcalloc((size_t)n + 1, 1);
   char *msg = NULL;
   int status = 0;
@@ -827,7 +874,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     F.f = xcalloc((size_t)fip->n * (size_t)F.N + 1, sizeof(double));
     while (F.next < F.N && four_time(&F, F.next) <= t0 + 1e-12 * T) four_take(s, &F, t0eval, xc, y);
   }
-  add_row(tab, s, ip, t0, t0eval, xc, y, row);
+  add_row_right(tab, s, ip, t0, t0, t0eval > t0 ? c.delta : c.delta, xc, y, xi, row);
   if (modes) {
     for (int i = 0; i < n; i++) EV.xs[i] = xc[i] + h_init * y[i];
     ev_modes(s, &EV, t0 + h_init, EV.xs, y, EV.at_start);
@@ -835,6 +882,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   double t = t0;
   long nsteps = 0;
   double hlast = 0, hbefore = 0;
+  progress *pg = progress_new(!run->quiet); /* shown only on a terminal, after half a second */
   const int trace = getenv("MPSIM_TRACE") != NULL; /* a developer's view of the stepping */
   while (t < tf) {
     double tstop = ib < bps.n && bps.v[ib] < tf ? bps.v[ib] : tf;
@@ -864,6 +912,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       status = 1;
       break;
     }
+    progress_update(pg, t, t0, tf, nsteps, st->events);
     if (!forced && ++nsteps > maxsteps) {
       strbuf sb = {0};
       sb_printf(&sb, "the transient stopped at time %.10g: more than maxsteps = %ld steps", t, maxsteps);
@@ -918,6 +967,19 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     st->events++;
     vec_push(tab->event_times, tend);
     if (consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg)) {
+      if (se && modes) {
+        /* no consistent branch on either side: the dynamics push the solution back onto the
+         * switching point from both sides (a sliding mode) */
+        int k = ev_differs(&EV, EV.at_start, EV.probe);
+        strbuf ex = {0}, sb = {0};
+        x_print(s->pool, S.mode_src.v[k >= 0 ? k : 0], &ex, model_xname, (void *)m);
+        sb_printf(&sb, "at time %.10g the switching function '%s' has no consistent branch on either side: the "
+                  "solution is pushed back onto the switching point from both sides (a sliding mode), which this "
+                  "version cannot follow (%s)", tend, sb_str(&ex), msg);
+        free(msg);
+        msg = sb_take(&sb);
+        sb_free(&ex);
+      }
       status = 1;
       break;
     }
@@ -932,7 +994,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       hist_add(&H, tend, xc, y);
     }
     if (rows_here) {
-      add_row(tab, s, ip, trow, bp_here ? tend + c.delta : tend, xc, y, row);
+      add_row_right(tab, s, ip, trow, tend, c.delta, xc, y, xi, row);
       if (grid) gi++;
     }
     /* a Fourier sample at an event takes the right limit */
@@ -954,6 +1016,8 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     t = tend;
     hlast = 0;
   }
+  progress_done(pg);
+  progress_free(pg);
 done:
   if (H.s) {
     s->delay = NULL;

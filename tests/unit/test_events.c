@@ -1,0 +1,532 @@
+/* test_events.c — unit tests of the state-event handling of the transient analysis (src/tran.c,
+ * analyses.md section 2): event location, rows at events, re-initialisation after an event and
+ * the chattering guard, each on a small model with a closed-form answer.
+ *
+ * Every model goes through the internal pipeline the program uses (parse_source, elab_model,
+ * form_build, ls_new, tran_run into a table_new table); the table's rows and event_times, its
+ * statistics and the warnings in the diagnostics list are then compared with the closed forms.
+ *
+ * Tolerances, stated per test:
+ *  - event times: the spec locates an event to 1e-12*(tf - t0) on the interpolant; where the
+ *    solution is linear in t (every BDF order integrates it exactly) or the run is made accurate
+ *    with OPT rtol, an event time is checked to 1e-9 relative;
+ *  - states integrated exactly (piecewise linear in t): 1e-9 relative (+ 1e-12 absolute);
+ *  - states integrated at the default rtol 1e-6: 1e-5 to 1e-4 of their peak, as the test says.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "analysis.h"
+#include "test.h"
+
+/* ---- running a model through the internal API ------------------------------------------------- */
+
+typedef struct evrun {
+  mp_diags d;
+  arena a;
+  ast_file *f;
+  mp_model *m;
+  mp_system *s;
+  mp_run r;
+  item_prog *ip;
+  mp_table *t;
+  int rc;          /* tran_run's result; -1: the model did not parse, elaborate or formulate */
+  double wall;     /* seconds spent in tran_run, measured here */
+} evrun;
+
+static double wall_now(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* Runs the first analysis section (a *TR with PRINT) of the problem text, or with text NULL of
+ * the problem file path. */
+static int ev_run_src(evrun *x, const char *text, const char *path) {
+  memset(x, 0, sizeof *x);
+  x->rc = -1;
+  diag_init(&x->d);
+  arena_init(&x->a);
+  mp_source *src = text ? diag_add_source(&x->d, "unit_mem/ev.dyn", text, strlen(text)) : diag_read_source(&x->d, path);
+  if (!src) {
+    fprintf(stderr, "  (cannot read %s)\n", path);
+    return -1;
+  }
+  x->f = parse_source(src, 0, &x->a, &x->d);
+  if (x->d.nerrors) goto fail;
+  elab_opts o;
+  memset(&o, 0, sizeof o);
+  x->m = elab_model(x->f, &o, &x->d);
+  if (!x->m || x->m->sections.n < 1) goto fail;
+  x->s = form_build(x->m, &x->d);
+  if (!x->s) goto fail;
+  x->r = (mp_run){x->s, ls_new(x->s->n, x->s->colptr, x->s->rowind), &x->d, 0, 0, 0};
+  const m_section *sec = &x->m->sections.v[0];
+  x->ip = items_compile(x->s, sec->print.v, sec->print.n);
+  x->t = table_new(1, "tr", "transient analysis");
+  table_add_col(x->t, "time", "s");
+  for (int i = 0; i < sec->print.n; i++) table_add_col(x->t, sec->print.v[i].text, NULL);
+  double w0 = wall_now();
+  x->rc = tran_run(&x->r, sec, x->ip, x->t, NULL, NULL);
+  x->wall = wall_now() - w0;
+  if (x->rc && x->t->message) fprintf(stderr, "  (tran_run failed: %s)\n", x->t->message);
+  return x->rc;
+fail:
+  diag_print(&x->d, stderr);
+  return -1;
+}
+
+static int ev_run(evrun *x, const char *text) { return ev_run_src(x, text, NULL); }
+
+static void ev_free(evrun *x) {
+  if (x->t) table_free(x->t);
+  items_free(x->ip);
+  if (x->r.ls) ls_free(x->r.ls);
+  if (x->s) form_free(x->s);
+  if (x->m) model_free(x->m);
+  arena_free(&x->a);
+  diag_free(&x->d);
+}
+
+static int nrows(const evrun *x) { return x->t ? table_rows(x->t) : 0; }
+
+/* Column c (0 = time) of row r. */
+static double cell(const evrun *x, int r, int c) {
+  if (!x->t || r < 0 || r >= nrows(x) || c < 0 || c >= x->t->cols.n) return NAN;
+  return x->t->data.v[(size_t)r * (size_t)x->t->cols.n + (size_t)c];
+}
+
+/* The last row at time tt (within 1e-9 of the run), i.e. the right limit at an event; -1 when none. */
+static int row_at(const evrun *x, double tt) {
+  int k = -1;
+  double T = fabs(cell(x, nrows(x) - 1, 0) - cell(x, 0, 0));
+  for (int r = 0; r < nrows(x); r++)
+    if (fabs(cell(x, r, 0) - tt) <= 1e-9 * (T > 0 ? T : 1)) k = r;
+  return k;
+}
+
+/* The number of rows at time tt (two at an event, one elsewhere). */
+static int rows_at(const evrun *x, double tt) {
+  int k = 0;
+  double T = fabs(cell(x, nrows(x) - 1, 0) - cell(x, 0, 0));
+  for (int r = 0; r < nrows(x); r++)
+    if (fabs(cell(x, r, 0) - tt) <= 1e-9 * (T > 0 ? T : 1)) k++;
+  return k;
+}
+
+/* Value of column c at time tt (the right limit at an event). */
+static double val(const evrun *x, double tt, int c) { return cell(x, row_at(x, tt), c); }
+
+static int nevents(const evrun *x) { return x->t ? x->t->event_times.n : 0; }
+static double event_t(const evrun *x, int k) { return k < nevents(x) ? x->t->event_times.v[k] : NAN; }
+
+static int nwarnings_with(const evrun *x, const char *sub) {
+  int k = 0;
+  for (int i = 0; i < x->d.list.n; i++)
+    if (x->d.list.v[i].severity == DIAG_WARNING && strstr(x->d.list.v[i].msg, sub)) k++;
+  return k;
+}
+
+/* ---- event location ------------------------------------------------------------------------------ */
+
+/* A crossing inside a step. (1) x' = -1 from x = sqrt(1/2): x is linear, so every BDF order is
+ * exact and the crossing of x > 0 at t = sqrt(1/2), which is no grid point, no breakpoint and no
+ * natural step end, is located to 1e-12*T: checked to 1e-9 relative. (2) A free fall
+ * x'' = -g from x = h0 crosses x = 0 at sqrt(2 h0/g) = 0.45152364098573; below 0 the gravity is
+ * switched off, so the mass coasts at -sqrt(2 g h0). With OPT rtol = 1e-10 the integration error
+ * of the curved path is far below 1e-9 of the event time, which is checked to 1e-9 relative.
+ * (3) The same with OPT atol = 1e-14 as well: a smaller atol may not move the start, so the free
+ * velocity starts at exactly 0 (the row at t0, to 1e-15) and the event time is the same. */
+static void test_crossing_in_step(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = -1;\n"
+                      "BI2 y = (x > 0);\n"
+                      "*TR; TR 0 1; IC x = 0.70710678118654752;\n"
+                      "PRINT(10) x, y;\n");
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), sqrt(0.5), 0, 1e-9);
+  /* y = integral of (x > 0) = min(t, sqrt(1/2)): exact (piecewise constant integrand) */
+  CHECK_NEAR(val(&x, 0.5, 2), 0.5, 1e-12, 1e-9);
+  CHECK_NEAR(val(&x, 1.0, 2), sqrt(0.5), 1e-12, 1e-9);
+  CHECK_NEAR(val(&x, 1.0, 1), sqrt(0.5) - 1, 1e-12, 1e-9);
+  ev_free(&x);
+
+  const double g = 9.81, h0 = 1, ts = sqrt(2 * h0 / g), vs = -sqrt(2 * g * h0);
+  rc = ev_run(&x, "*SYSTEM;\n"
+                  "g = 9.81; h0 = 1;\n"
+                  "BI1 v = -g*(x > 0);\n"
+                  "BI2 x = v;\n"
+                  "*TR; TR 0 1; IC x = h0; OPT rtol = 1e-10;\n"
+                  "PRINT(10) x, v;\n");
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), ts, 0, 1e-9);
+  /* before: x = h0 - g t^2/2; after: x = vs (t - ts), v = vs (tolerance 1e-8 of the 4.4 m/s
+   * speed and of the 1 m height at rtol 1e-10) */
+  CHECK_NEAR(val(&x, 0.3, 1), h0 - g * 0.09 / 2, 1e-8, 0);
+  CHECK_NEAR(val(&x, 0.3, 2), -g * 0.3, 4.4e-8, 0);
+  CHECK_NEAR(val(&x, 1.0, 1), vs * (1 - ts), 1e-8, 0);
+  CHECK_NEAR(val(&x, 1.0, 2), vs, 4.4e-8, 0);
+  ev_free(&x);
+
+  rc = ev_run(&x, "*SYSTEM;\n"
+                  "g = 9.81; h0 = 1;\n"
+                  "BI1 v = -g*(x > 0);\n"
+                  "BI2 x = v;\n"
+                  "*TR; TR 0 1; IC x = h0; OPT rtol = 1e-10, atol = 1e-14;\n"
+                  "PRINT(10) x, v;\n");
+  CHECK(rc == 0);
+  CHECK_NEAR(cell(&x, 0, 2), 0, 1e-15, 0);   /* v at t0: the given zero state, not -g*h */
+  CHECK_NEAR(cell(&x, 0, 1), h0, 1e-15, 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), ts, 0, 1e-9);
+  CHECK_NEAR(val(&x, 0.3, 2), -g * 0.3, 4.4e-8, 0);
+  ev_free(&x);
+
+  /* the same free fall at the default tolerances (rtol 1e-6): the event time is limited by the
+   * integration error of x near the crossing, below 1e-6 relative */
+  rc = ev_run(&x, "*SYSTEM;\n"
+                  "g = 9.81; h0 = 1;\n"
+                  "BI1 v = -g*(x > 0);\n"
+                  "BI2 x = v;\n"
+                  "*TR; TR 0 1; IC x = h0;\n"
+                  "PRINT(10) x, v;\n");
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), ts, 0, 1e-6);
+  CHECK_NEAR(val(&x, 1.0, 2), vs, 1e-5, 0);
+  ev_free(&x);
+}
+
+/* Two switching functions that cross 1e-4 s apart, both inside one step of a linear run (x = t,
+ * integrated exactly; the steps grow to hmax = T/10 = 1 s): x > 5.3 and 2*x > 10.6002 cross at
+ * t = 5.3 and 5.3001. Both must be found, in order (event times to 1e-9 relative), and the
+ * integrals of the two comparisons are exact: y1(10) = 4.7, y2(10) = 4.6999 (1e-9 relative). */
+static void test_two_crossings_in_one_step(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = 1;\n"
+                      "BI2 y1 = (x > 5.3);\n"
+                      "BI3 y2 = (2*x > 10.6002);\n"
+                      "*TR; TR 0 10;\n"
+                      "PRINT(10) x, y1, y2;\n");
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 2);
+  CHECK_NEAR(event_t(&x, 0), 5.3, 0, 1e-9);
+  CHECK_NEAR(event_t(&x, 1), 5.3001, 0, 1e-9);
+  CHECK(event_t(&x, 0) < event_t(&x, 1));
+  CHECK_NEAR(val(&x, 10, 2), 4.7, 1e-12, 1e-9);
+  CHECK_NEAR(val(&x, 10, 3), 4.6999, 1e-12, 1e-9);
+  CHECK_NEAR(val(&x, 6, 2), 0.7, 1e-12, 1e-9);
+  CHECK_NEAR(val(&x, 6, 3), 0.6999, 1e-12, 1e-9);
+  ev_free(&x);
+}
+
+/* Tangent touches: x = sin t (x'' = -x from x = 0, x' = 1) touches 1 at pi/2 + 2 pi k without
+ * crossing it, and (x - 0.5)^2 touches 0 at every x = 0.5 without changing sign; abs(x - 1) has
+ * its kink exactly where x touches 1. None of these may break the run (no failure, no storm of
+ * events): y' = (x >= 1) stays 0 up to at most the integration error (|y| < 1e-6 over 10 s),
+ * z' = ((x - 0.5)^2 > 0) gives z = t exactly but for isolated points (1e-9 relative), and
+ * w' = abs(x - 1) = 1 - sin t gives w(10) = 10 - (1 - cos 10) = 9 + cos 10; x and w at the
+ * default rtol 1e-6 (tolerance 1e-4 of the peaks, 1.6 periods). */
+static void test_tangent_touch(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = v;\n"
+                      "BI2 v = -x;\n"
+                      "BI3 y = (x >= 1);\n"
+                      "BI4 z = ((x - 0.5)^2 > 0);\n"
+                      "BI5 w = abs(x - 1);\n"
+                      "*TR; TR 0 10; IC v = 1;\n"
+                      "PRINT(100) x, y, z, w;\n");
+  CHECK(rc == 0);
+  CHECK(nrows(&x) >= 101);
+  CHECK(nevents(&x) <= 10);
+  CHECK(fabs(val(&x, 10, 2)) < 1e-6);
+  CHECK_NEAR(val(&x, 10, 3), 10, 1e-12, 1e-9);
+  CHECK_NEAR(val(&x, 10, 1), sin(10.0), 1e-4, 0);
+  CHECK_NEAR(val(&x, 10, 4), 9 + cos(10.0), 1e-3, 0);
+  CHECK_NEAR(val(&x, 1.6, 1), sin(1.6), 1e-4, 0);
+  ev_free(&x);
+}
+
+/* An event exactly at a PRINT(n) grid point: x' = 1 from x = -0.5 crosses 0 at t = 0.5 = grid
+ * point 5 of PRINT(10). The table has 12 rows: the two at t = 0.5 hold the left limit
+ * (u = (x > 0) = 0) and then the right limit (u = 1), x = 0 in both (to 1e-9: x is linear). */
+static void test_event_at_grid_point(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = 1;\n"
+                      "BI2 y = (x > 0);\n"
+                      "u = (x > 0);\n"
+                      "*TR; TR 0 1; IC x = -0.5;\n"
+                      "PRINT(10) x, y, u;\n");
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), 0.5, 0, 1e-9);
+  CHECK(nrows(&x) == 12);
+  CHECK(rows_at(&x, 0.5) == 2);
+  CHECK(rows_at(&x, 0.4) == 1);
+  CHECK(rows_at(&x, 0.6) == 1);
+  int r = row_at(&x, 0.5) - 1; /* the left limit, then r + 1 the right one */
+  CHECK(r == 5);
+  CHECK(cell(&x, r, 0) == cell(&x, r + 1, 0));
+  CHECK(cell(&x, r, 0) == 0.5);
+  CHECK(cell(&x, r, 3) == 0);
+  CHECK(cell(&x, r + 1, 3) == 1);
+  CHECK_NEAR(cell(&x, r, 1), 0, 1e-9, 0);
+  CHECK_NEAR(cell(&x, r + 1, 1), 0, 1e-9, 0);
+  /* the grid times: t0 + i*T/n, ascending */
+  for (int i = 0; i + 1 < nrows(&x); i++) CHECK(cell(&x, i, 0) <= cell(&x, i + 1, 0));
+  CHECK(cell(&x, 3, 0) == 0.3);
+  CHECK_NEAR(val(&x, 1, 2), 0.5, 1e-12, 1e-9);
+  ev_free(&x);
+}
+
+/* An event at t0. (1) x' = 1 from x = 0: at t0 the argument of (x > 0) is exactly 0 and its
+ * first nonzero derivative is positive, so the comparison takes the branch 1 at t0 (analyses.md
+ * 2: "at t0 each comparison takes the branch given by ... its first nonzero derivative, whatever
+ * its rounded value"): y' = (x > 0) = 1 from the start, y = t, VD.y = 1 and u = 1 already in the
+ * row at t0. (2) The same for a comparison of time, (time > 0) at t0 = 0 (a breakpoint at t0). */
+static void test_event_at_t0(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = 1;\n"
+                      "BI2 y = (x > 0);\n"
+                      "u = (x > 0);\n"
+                      "*TR; TR 0 1;\n"
+                      "PRINT(10) x, y, u, VD.y;\n");
+  CHECK(rc == 0);
+  CHECK_NEAR(val(&x, 0.1, 2), 0.1, 1e-12, 1e-9);
+  CHECK_NEAR(val(&x, 1.0, 2), 1.0, 1e-12, 1e-9);
+  CHECK_NEAR(cell(&x, 0, 4), 1, 1e-9, 0); /* VD.y at t0 */
+  CHECK(cell(&x, 0, 3) == 1);             /* u at t0: the right limit */
+  CHECK(val(&x, 0.5, 3) == 1);
+  ev_free(&x);
+
+  rc = ev_run(&x, "*SYSTEM;\n"
+                  "BI1 y = (time > 0);\n"
+                  "u = (time > 0);\n"
+                  "*TR; TR 0 1;\n"
+                  "PRINT(10) y, u, VD.y;\n");
+  CHECK(rc == 0);
+  CHECK_NEAR(val(&x, 1.0, 1), 1.0, 1e-12, 1e-9);
+  CHECK_NEAR(cell(&x, 0, 3), 1, 1e-9, 0);
+  CHECK(cell(&x, 0, 2) == 1);
+  ev_free(&x);
+}
+
+/* ---- re-initialisation ------------------------------------------------------------------------ */
+
+/* Impulse-free: a mass (m = 1, v0 = 2 from x = 0) reaches x = 1 at t = 0.5 and closes a switch
+ * onto a massless node S that hangs on a damper d = 2 to the reference. Before, S carries no
+ * force (V.S = 0); after, V.S = B and m v' = -d v. Nothing jumps but algebraic unknowns: the
+ * velocity is continuous (left and right limit 2 to 1e-9), the damper force jumps 0 -> d*v0 = 4,
+ * then v = 2 exp(-(t - 0.5)/tau), tau = m/d = 0.5 s, x = 1 + v0 tau (1 - exp(-(t - 0.5)/tau))
+ * (default rtol 1e-6: tolerance 1e-5 of the 2 m/s and of the 1.5 m). The event time is exact
+ * (x linear before it): 1e-9 relative. */
+static void test_reinit_impulse_free(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "m = 1; d = 2;\n"
+                      "MASS > C B = m;\n"
+                      "S1 S-B = xB >= 1;\n"
+                      "DAMPER > G S = d;\n"
+                      "BI > @Int B, xB;\n"
+                      "*TR; TR 0 2; IC B = 2;\n"
+                      "PRINT(20) xB, B, S, I.DAMPER;\n");
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), 0.5, 0, 1e-9);
+  CHECK(rows_at(&x, 0.5) == 2);
+  int r = row_at(&x, 0.5) - 1;
+  CHECK_NEAR(cell(&x, r, 2), 2, 0, 1e-9);     /* B, left limit */
+  CHECK_NEAR(cell(&x, r + 1, 2), 2, 0, 1e-9); /* B, right limit: no jump */
+  CHECK_NEAR(cell(&x, r, 3), 0, 1e-9, 0); /* S open: at rest */
+  CHECK_NEAR(cell(&x, r, 4), 0, 1e-9, 0);
+  /* S closed: moves with B, the damper pulls with d*B. The right-limit values of algebraic
+   * unknowns may come from the re-initialisation step h = 1e-9*T after the event: they may
+   * differ by h*|B'| = 2e-9*4 = 8e-9 from those at te; tolerance 1e-8 (5e-9 relative) */
+  CHECK_NEAR(cell(&x, r + 1, 3), 2, 1e-8, 0);
+  CHECK_NEAR(cell(&x, r + 1, 4), 4, 2e-8, 0);
+  for (int k = 1; k <= 3; k++) {
+    double t = 0.5 + 0.5 * k, e = exp(-(t - 0.5) / 0.5);
+    CHECK_NEAR(val(&x, t, 2), 2 * e, 2e-5, 0);
+    CHECK_NEAR(val(&x, t, 1), 1 + 2 * 0.5 * (1 - e), 1.5e-5, 0);
+  }
+  ev_free(&x);
+}
+
+/* Impulsive: two free masses m1 = 2 (A, v = 3 from x = 0) and m2 = 3 (B, v = -1) are joined by a
+ * switch that closes when A reaches x = 1 (t = 1/3, exact: x linear), a plastic impact. The
+ * momentum p = m1 A + m2 B = 3 is the same in the left and the right limit (1e-9 relative), both
+ * velocities jump to p/(m1 + m2) = 0.6 (1e-9 relative) and stay there, so xA(1) = 1 + 0.6*2/3 =
+ * 1.4 (1e-9). The same with the switch closed by time (time >= 0.4: a breakpoint, velocities
+ * 3 and -1 before, 0.6 after). */
+static void test_reinit_impulsive(void) {
+  static const char *conds[2] = {"xA >= 1", "time >= 0.4"};
+  static const double tc[2] = {1.0 / 3, 0.4};
+  for (int k = 0; k < 2; k++) {
+    char text[800];
+    snprintf(text, sizeof text,
+             "*SYSTEM;\n"
+             "m1 = 2; m2 = 3;\n"
+             "MA > C A = m1;\n"
+             "MB > C B = m2;\n"
+             "S1 A-B = %s;\n"
+             "BIA > @Int A, xA;\n"
+             "BIB > @Int B, xB;\n"
+             "p = m1*A + m2*B;\n"
+             "*TR; TR 0 1; IC A = 3, B = -1, xB = 2;\n"
+             "PRINT(30) xA, A, B, p;\n",
+             conds[k]);
+    evrun x;
+    int rc = ev_run(&x, text);
+    CHECK(rc == 0);
+    CHECK(nevents(&x) == 1);
+    CHECK_NEAR(event_t(&x, 0), tc[k], 0, 1e-9);
+    CHECK(rows_at(&x, tc[k]) == 2);
+    int r = row_at(&x, tc[k]) - 1;
+    CHECK_NEAR(cell(&x, r, 4), 3, 0, 1e-9);     /* momentum, left limit */
+    CHECK_NEAR(cell(&x, r + 1, 4), 3, 0, 1e-9); /* momentum, right limit */
+    CHECK_NEAR(cell(&x, r, 2), 3, 0, 1e-9);
+    CHECK_NEAR(cell(&x, r, 3), -1, 0, 1e-9);
+    CHECK_NEAR(cell(&x, r + 1, 2), 0.6, 0, 1e-9);
+    CHECK_NEAR(cell(&x, r + 1, 3), 0.6, 0, 1e-9);
+    CHECK_NEAR(val(&x, 1, 2), 0.6, 0, 1e-9);
+    CHECK_NEAR(val(&x, 1, 3), 0.6, 0, 1e-9);
+    CHECK_NEAR(val(&x, 1, 4), 3, 0, 1e-9);
+    CHECK_NEAR(val(&x, 1, 1), 3 * tc[k] + 0.6 * (1 - tc[k]), 1e-9, 1e-9);
+    ev_free(&x);
+  }
+}
+
+/* Impulsive with a smooth force acting: A (m1 = 2, v = 1 from x = 0) is pushed by F = 6 N and
+ * strikes B (m2 = 3, at rest at x = 1) at te = (sqrt 7 - 1)/3, speed sqrt 7; they stick. The
+ * smooth force adds nothing over the zero duration of the impact, so the momentum is
+ * p(t) = 2 + F t before and after the impact alike (whatever te is), and the common velocity is
+ * p/(m1 + m2): p(1) = 8, A(1) = B(1) = 1.6. Exact re-initialisation keeps p to rounding; a
+ * re-initialisation step of length h adds F*h (1.2e-8 for h = 1e-9*T = 2e-9 s, 1.5e-9 of
+ * p(1)): checked to 1e-8 relative. The event time (x quadratic, default rtol 1e-6) to 1e-6. */
+static void test_reinit_impulsive_with_force(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "m1 = 2; m2 = 3; F = 6;\n"
+                      "MA > C A = m1;\n"
+                      "MB > C B = m2;\n"
+                      "FA > J A = -F;\n"
+                      "S1 A-B = xA >= 1;\n"
+                      "BIA > @Int A, xA;\n"
+                      "BIB > @Int B, xB;\n"
+                      "p = m1*A + m2*B;\n"
+                      "*TR; TR 0 2; IC A = 1, xB = 1;\n"
+                      "PRINT(20) xA, A, B, p;\n");
+  const double te = (sqrt(7.0) - 1) / 3, pe = 2 * sqrt(7.0);
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), te, 0, 1e-6);
+  CHECK_NEAR(2 + 6 * te, pe, 0, 1e-15); /* the closed forms agree */
+  CHECK_NEAR(val(&x, 0.5, 4), 2 + 6 * 0.5, 0, 1e-9);
+  CHECK_NEAR(val(&x, 1.0, 4), 8, 0, 1e-8);
+  CHECK_NEAR(val(&x, 1.0, 2), 1.6, 0, 1e-8);
+  CHECK_NEAR(val(&x, 1.0, 3), 1.6, 0, 1e-8);
+  CHECK_NEAR(val(&x, 2.0, 4), 14, 0, 1e-8);
+  ev_free(&x);
+}
+
+/* ---- the chattering guard ----------------------------------------------------------------------- */
+
+/* x' = -sgn(x) from x = 1: x = 1 - t reaches 0 at t = 1, where the right-hand side points back
+ * at 0 from both sides (a sliding mode: the Filippov solution stays at x = 0). This version does
+ * not follow sliding modes; it must say so at once, naming the switching function and the time,
+ * keep the rows computed so far (x = 1 - t up to t = 1), and neither hang nor crawl. (The
+ * chattering guard itself serves events that pile up while every branch has a consistent
+ * solution.) When sliding modes are followed, this test changes to |x| < 1e-6 after t = 1. */
+static void test_sliding_mode_reported(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = -sgn(x);\n"
+                      "*TR; TR 0 2; IC x = 1;\n"
+                      "PRINT(20) x;\n");
+  CHECK(rc != 0);
+  CHECK(x.t && x.t->failed && x.t->message && strstr(x.t->message, "sliding mode"));
+  CHECK(x.t && x.t->message && strstr(x.t->message, "sgn(x)"));
+  CHECK(x.t && x.t->stats.steps < 2000);
+  CHECK(x.wall < 2.0);
+  CHECK_NEAR(val(&x, 0.5, 1), 0.5, 1e-9, 0);
+  CHECK_NEAR(val(&x, 0.9, 1), 0.1, 1e-9, 0);
+  CHECK(nrows(&x) >= 10); /* the rows 0 .. 0.95 are kept */
+  CHECK(nwarnings_with(&x, "chattering") == 0); /* reported as what it is, not held silently */
+  ev_free(&x);
+}
+
+/* ---- the event cases of tests/cases ---------------------------------------------------------------- */
+
+/* The event times of the ev_* cases (their .expect.md derive them), which their .check files cannot
+ * test: the number of events exactly, each time to the tolerance given (absolute, in s). A time
+ * computed from a solution that every BDF order integrates exactly (a free parabola, a line) gets
+ * 1e-9 relative; a time after a phase integrated at the default rtol 1e-6 gets the tolerance of
+ * the case's checks of the crossing variable divided by its speed there. */
+static void case_events(const char *name, int n, const double *te, const double *tol) {
+  char path[200];
+  snprintf(path, sizeof path, "tests/cases/%s.dyn", name);
+  evrun x;
+  int rc = ev_run_src(&x, NULL, path);
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == n);
+  for (int k = 0; k < n; k++) CHECK_NEAR(event_t(&x, k), te[k], tol[k], 0);
+  if (x.t)
+    printf("  %s: rc %d, %d events, %ld steps (%ld rejected), %.3g s\n", name, rc, nevents(&x), x.t->stats.steps,
+           x.t->stats.rejected, x.wall);
+  ev_free(&x);
+}
+
+static void test_case_event_times(void) {
+  const double PI = 3.14159265358979323846;
+  /* ev_drop_on_spring: contact at t1 = sqrt(2 h0/g) = 0.2 (free fall: 1e-9 relative), contact
+   * duration tc = 2 (pi - atan(v0 w/g))/w (the contact is integrated: 1e-6 s, 3e-5 of tc), the
+   * second contact one flight 2 v0/g later (the flight inherits the rebound error: the .check
+   * allows 1e-4 m at 2 m/s, i.e. 5e-5 s) */
+  {
+    double g = 10, h0 = 0.2, w = 100, t1 = sqrt(2 * h0 / g), v0 = g * t1, tc = 2 * (PI - atan(v0 * w / g)) / w;
+    double P = 2 * v0 / g + tc;
+    double te[4] = {t1, t1 + tc, t1 + P, t1 + P + tc}, tol[4] = {1e-9 * t1, 1e-6, 5e-5, 5e-5};
+    case_events("ev_drop_on_spring", 4, te, tol);
+  }
+  /* ev_coulomb_stop: the corner of the friction characteristic at (v0 - R0/k0)/(mu g) = 0.9999 s, the
+   * ideal stop v0/(mu g) = 1 s less m/k0 (the velocity is linear in t before it: 1e-9 relative) */
+  {
+    double te[1] = {0.9999}, tol[1] = {1e-9 * 0.9999};
+    case_events("ev_coulomb_stop", 1, te, tol);
+  }
+  /* ev_relay_oscillator: crossings at sqrt(2A) (2k + 1) = 2, 6, 10, 14 s; the first after a free
+   * parabola (1e-9 relative), the others after restarts (the .check allows 1e-4 m at 2 m/s) */
+  {
+    double te[4] = {2, 6, 10, 14}, tol[4] = {2e-9, 5e-5, 5e-5, 5e-5};
+    case_events("ev_relay_oscillator", 4, te, tol);
+  }
+  /* ev_coupling_masses: the impact at (sqrt 7 - 1)/3 s (a parabola from t0: the .check allows 1e-6 m
+   * at 2.6 m/s; 1e-6 relative) */
+  {
+    double te[1] = {(sqrt(7.0) - 1) / 3}, tol[1] = {1e-6 * 0.5486};
+    case_events("ev_coupling_masses", 1, te, tol);
+  }
+}
+
+int main(void) {
+  test_crossing_in_step();
+  test_two_crossings_in_one_step();
+  test_tangent_touch();
+  test_event_at_grid_point();
+  test_event_at_t0();
+  test_reinit_impulse_free();
+  test_reinit_impulsive();
+  test_reinit_impulsive_with_force();
+  test_sliding_mode_reported();
+  test_case_event_times();
+  return test_summary("test_events");
+}
