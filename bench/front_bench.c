@@ -1,8 +1,9 @@
-/* front_bench.c — times lex + parse + elaborate of problem files in-process.
+/* front_bench.c — times the front end in-process.
  *
  * usage: front_bench [-n REPEAT] FILE...
- * For each file: loads it REPEAT times through the public API and prints the mean wall time of
- * one load (read, lex, parse, elaborate). Build: make bench/front_bench (see bench/README.md).
+ * For each file it prints the mean wall time of (a) lex + parse + elaborate, through the internal
+ * entry points, and (b) a whole `mpsim check` load through the public API, which also formulates
+ * the model and runs the structural checks. Build: see bench/README.md.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
@@ -10,6 +11,8 @@
 #include <string.h>
 #include <time.h>
 
+#include "ast.h"
+#include "model.h"
 #include "mpsim.h"
 
 static double now(void) {
@@ -24,16 +27,38 @@ int main(int argc, char **argv) {
     repeat = atoi(argv[2]);
     first = 3;
   }
+  printf("%-52s %14s %14s\n", "file", "parse+elab", "check (all)");
   for (int i = first; i < argc; i++) {
-    double t0 = now();
     int status = 0;
+    double t0 = now();
+    for (int r = 0; r < repeat; r++) {
+      mp_diags d;
+      diag_init(&d);
+      arena a;
+      arena_init(&a);
+      mp_source *src = diag_read_source(&d, argv[i]);
+      if (!src) {
+        fprintf(stderr, "cannot read %s\n", argv[i]);
+        return 1;
+      }
+      ast_file *f = parse_source(src, 0, &a, &d);
+      elab_opts o;
+      memset(&o, 0, sizeof o);
+      mp_model *m = d.nerrors ? NULL : elab_model(f, &o, &d);
+      status |= m == NULL;
+      model_free(m);
+      arena_free(&a);
+      diag_free(&d);
+    }
+    double pe = (now() - t0) / repeat;
+    t0 = now();
     for (int r = 0; r < repeat; r++) {
       mp_session *s = mp_session_new();
       status |= mp_session_load(s, argv[i]);
       mp_session_free(s);
     }
-    double dt = (now() - t0) / repeat;
-    printf("%-60s %10.3f ms%s\n", argv[i], dt * 1e3, status ? "  (errors)" : "");
+    double all = (now() - t0) / repeat;
+    printf("%-52s %11.3f ms %11.3f ms%s\n", argv[i], pe * 1e3, all * 1e3, status ? "  (errors)" : "");
   }
   return 0;
 }

@@ -23,6 +23,7 @@ typedef struct builder {
   VEC(char *) unk_name;
   int nvars;
   int *bt_state0;           /* first internal state variable of each BT element */
+  int *mutual, nmutual;     /* the M elements (with a value), for the L equations */
   xnode *src;
 } builder;
 
@@ -131,9 +132,8 @@ static xnode *constitutive(builder *B, const m_elem *e, int pair) {
     case EL_L: {
       xnode *r = x_sub(p, across(B, e, 0), x_mul(p, e->value, x_var(p, e->id)));
       int self = (int)(e - m->elems.v);
-      for (int k = 0; k < m->elems.n; k++) {
-        const m_elem *mm = &m->elems.v[k];
-        if (mm->type != EL_M || !mm->value) continue;
+      for (int j = 0; j < B->nmutual; j++) {
+        const m_elem *mm = &m->elems.v[B->mutual[j]];
         int other = mm->l1 == self ? mm->l2 : mm->l2 == self ? mm->l1 : -1;
         if (other >= 0) r = x_sub(p, r, x_mul(p, mm->value, x_var(p, m->elems.v[other].id)));
       }
@@ -579,6 +579,9 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
   s->src_var = B.nvars++;
   s->nvars = B.nvars;
   B.src = x_var(B.p, s->src_var);
+  B.mutual = xcalloc((size_t)(m->elems.n + 1), sizeof(int));
+  for (int i = 0; i < m->elems.n; i++)
+    if (m->elems.v[i].type == EL_M && m->elems.v[i].value) B.mutual[B.nmutual++] = i;
   B.read = xcalloc((size_t)B.nvars, 1);
   B.def_needed = xcalloc((size_t)(m->defs.n + 1), 1);
   for (int i = 0; i < m->elems.n; i++) scan(&B, m->elems.v[i].value);
@@ -788,6 +791,7 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
   free(B.read);
   free(B.def_needed);
   free(B.bt_state0);
+  free(B.mutual);
   return s;
 fail:
   for (int i = 0; i < B.unk_name.n && B.unk_name.v; i++) free(B.unk_name.v[i]);
@@ -800,6 +804,7 @@ fail:
   free(B.read);
   free(B.def_needed);
   free(B.bt_state0);
+  free(B.mutual);
   form_free(s);
   return NULL;
 }
