@@ -485,7 +485,7 @@ static void build_pattern(builder *B, entvec *parts_out) {
     entry e = {i, i, 2, NULL};
     vec_push(ents, e);
   }
-  qsort(ents.v, (size_t)ents.n, sizeof(entry), entry_cmp);
+  if (ents.n > 1) qsort(ents.v, (size_t)ents.n, sizeof(entry), entry_cmp);
   s->colptr = xcalloc((size_t)n + 1, sizeof(int));
   s->rowind = xmalloc(sizeof(int) * (size_t)(ents.n ? ents.n : 1));
   s->diag_pos = xmalloc(sizeof(int) * (size_t)(n ? n : 1));
