@@ -83,20 +83,23 @@ static int usage_error(const char *msg, const char *arg) {
   return MP_USAGE_ERROR;
 }
 
-/* Whether the word of a --plot SPEC that looks like a file name is one mpsim can draw: the full
- * check is the library's (plot.h), after the run; this one fails before a long run starts. */
+/* False for a word of a --plot SPEC that is plainly a picture of a format mpsim does not draw
+ * (plot.jpg, out/plot.eps), so the mistake is reported before a long run. Without a '/', items
+ * like V.ps or I.car.gif pass (their stem is a variable prefix or holds a dot); the library
+ * checks the rest after the run (plot.h). */
 static int plot_word_ok(const char *w, size_t n) {
-  static const char *const ext[] = {".svg", ".png", ".pdf"};
+  static const char *const bad[] = {".jpg", ".jpeg", ".gif", ".eps", ".ps", ".bmp", ".tif", ".tiff", ".webp", ".html"};
+  static const char *const prefix[] = {"V", "I", "VD", "ID", "V2", "I2", "VD2", "ID2"};
   while (n && (*w == ' ' || *w == '\t')) w++, n--;
   while (n && (w[n - 1] == ' ' || w[n - 1] == '\t')) n--;
-  if (!memchr(w, '/', n) && !memchr(w, '.', n)) return 1;
-  for (size_t k = 0; k < 3; k++)
-    if (n > 4 && strncasecmp(w + n - 4, ext[k], 4) == 0) return 1;
-  if (memchr(w, '/', n)) return 0;
-  static const char *const bad[] = {".jpg", ".jpeg", ".gif", ".eps", ".ps", ".bmp", ".tif", ".tiff", ".webp", ".html"};
   for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
-    size_t m = strlen(bad[k]);
-    if (n > m && strncasecmp(w + n - m, bad[k], m) == 0) return 0;
+    size_t m = strlen(bad[k]), stem = n - m;
+    if (n <= m || strncasecmp(w + stem, bad[k], m) != 0) continue;
+    if (memchr(w, '/', n)) return 0;
+    if (memchr(w, '.', stem)) return 1;
+    for (size_t j = 0; j < sizeof prefix / sizeof prefix[0]; j++)
+      if (strlen(prefix[j]) == stem && strncasecmp(w, prefix[j], stem) == 0) return 1;
+    return 0;
   }
   return 1;
 }

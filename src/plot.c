@@ -226,16 +226,20 @@ static char *trim_dup(const char *s, size_t n) {
   return xstrndup(s, n);
 }
 
-/* The word names a picture file: which format, or -1; -2 for a file name mpsim cannot draw. */
+/* The word names a picture file: which format, or -1; -2 for an extension without a name. */
 static int target_kind(const char *w) {
   for (int k = 0; term_ext[k]; k++)
     if (ends_with_ci(w, term_ext[k])) return strlen(w) > strlen(term_ext[k]) && w[strlen(w) - 5] != '/' ? k : -2;
+  return -1;
+}
+
+/* A word that is no item but looks like a file name: the error then says what a picture is. */
+static int looks_like_file(const char *w) {
   static const char *const other[] = {".jpg", ".jpeg", ".gif", ".eps", ".ps", ".bmp", ".tif", ".tiff",
                                       ".webp", ".html", ".txt", ".csv", ".dat", ".gp", NULL};
   for (int k = 0; other[k]; k++)
-    if (ends_with_ci(w, other[k])) return -2;
-  if (strchr(w, '/')) return -2;
-  return -1;
+    if (ends_with_ci(w, other[k])) return 1;
+  return strchr(w, '/') != NULL;
 }
 
 static int spec_parse(const char *spec, pspec *ps, mp_diags *d) {
@@ -259,7 +263,7 @@ static int spec_parse(const char *spec, pspec *ps, mp_diags *d) {
     }
     int tk = strcmp(w, "-") == 0 ? T_TERM : target_kind(w);
     if (tk == -2) {
-      perr(d, "--plot: cannot draw '%s': a plot file name ends in .svg, .png or .pdf (or is - for the terminal)", w);
+      perr(d, "--plot: '%s' is not a file name: a plot file name ends in .svg, .png or .pdf", w);
       bad = 1;
       free(w);
     } else if (tk >= 0) {
@@ -1236,13 +1240,14 @@ static void list_items(strbuf *b, const mp_results *r) {
   if (!k) sb_puts(b, "none");
 }
 
-/* File names: one plan keeps the target; several get .N.KIND before the extension. */
-static void name_files(planvec *plans, const pspec *ps, const char *target, const char *tmpdir) {
+/* File names: one plan keeps the target; several get .N.KIND before the extension. For the
+ * terminal, target is the temporary folder of the scripts and data. */
+static void name_files(planvec *plans, const pspec *ps, const char *target) {
   for (int i = 0; i < plans->n; i++) {
     plan *pl = &plans->v[i];
     strbuf b = {0};
     if (ps->term == T_TERM) {
-      sb_printf(&b, "%s/plot%d", tmpdir, i + 1);
+      sb_printf(&b, "%s/plot%d", target, i + 1);
     } else {
       char *stem = strip_ext(target);
       sb_puts(&b, stem);
@@ -1296,7 +1301,10 @@ int plot_results(const mp_results *r, const char *spec, const char *outdir, int 
     if (!found[i]) {
       strbuf b = {0};
       list_items(&b, r);
-      if (i < ps.items.n) perr(d, "--plot: no printed item '%s' (the items are: %s)", ps.items.v[i], sb_str(&b));
+      if (i < ps.items.n && looks_like_file(ps.items.v[i]))
+        perr(d, "--plot: cannot draw '%s': a plot file name ends in .svg, .png or .pdf (or is - for the terminal), "
+                "and no printed item is called so (the items are: %s)", ps.items.v[i], sb_str(&b));
+      else if (i < ps.items.n) perr(d, "--plot: no printed item '%s' (the items are: %s)", ps.items.v[i], sb_str(&b));
       else perr(d, "--plot: no table holds both '%s' and '%s' (the items are: %s)", ps.px.v[i - ps.items.n],
                 ps.py.v[i - ps.items.n], sb_str(&b));
       sb_free(&b);
@@ -1327,10 +1335,11 @@ int plot_results(const mp_results *r, const char *spec, const char *outdir, int 
     }
   }
   if (!st) {
-    name_files(&plans, &ps, target, target);
+    name_files(&plans, &ps, target);
     char *gnuplot = find_program("gnuplot");
+    int *failed = xcalloc((size_t)plans.n, sizeof(int));
     for (int i = 0; i < plans.n; i++)
-      if (draw(&plans.v[i], &ps, gnuplot, d)) st = 3;
+      if ((failed[i] = draw(&plans.v[i], &ps, gnuplot, d)) != 0) st = 3;
     if (!gnuplot) {
       perr(d, PLOT_GNUPLOT_MISSING);
       if (ps.term != T_TERM && plans.n) {
@@ -1343,9 +1352,10 @@ int plot_results(const mp_results *r, const char *spec, const char *outdir, int 
       st = 3;
     } else if (!quiet && ps.term != T_TERM) {
       for (int i = 0; i < plans.n; i++)
-        if (access(plans.v[i].out, F_OK) == 0)
+        if (!failed[i])
           pnote(d, "plot written to %s (gnuplot script %s, data %s)", plans.v[i].out, plans.v[i].gp, plans.v[i].dat);
     }
+    free(failed);
     free(gnuplot);
     if (ps.term == T_TERM) remove_tmpdir(target, &plans);
   }

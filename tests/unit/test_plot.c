@@ -5,8 +5,9 @@
  * <g id="gnuplot_plot_N...">); PNG and PDF files have their headers (and the PNG its size); the
  * terminal plot is drawn on standard output; several tables give one file each; bad SPECs,
  * unknown items and nothing to plot are errors (3); without gnuplot on PATH the status is 3,
- * the message names the package and the data and script are still written. Also the progress
- * line: the start delay, what it shows, and that it erases itself.
+ * the message names the package and the data and script are still written; a gnuplot that fails
+ * gives 3 with its message and leaves no picture. Also the progress line: the start delay, what
+ * it shows, and that it erases itself.
  *
  * The tests that need gnuplot are skipped, with a line saying so, when it is not installed.
  */
@@ -543,6 +544,40 @@ static void test_missing_gnuplot(void) {
   results_free(&r);
 }
 
+/* A gnuplot that fails: status 3, its message in the diagnostics, no picture and no temporary
+ * file left. */
+static void test_failing_gnuplot(void) {
+  mp_results r;
+  results_init(&r, NULL);
+  vec_push(r.tables, tr_table(1, 0));
+  mp_diags d;
+  diag_init(&d);
+  char *fake = at("gnuplot");
+  FILE *f = fopen(fake, "w");
+  CHECK(f != NULL);
+  if (!f) return;
+  fputs("#!/bin/sh\necho 'line 7: undefined variable: oops' >&2\nexit 1\n", f);
+  fclose(f);
+  chmod(fake, 0755);
+  free(fake);
+  char *old = getenv("PATH") ? xstrdup(getenv("PATH")) : NULL;
+  setenv("PATH", tmpdir, 1);
+  CHECK(plot(&r, "@/fails.svg", NULL, &d) == 3);
+  if (old) setenv("PATH", old, 1);
+  free(old);
+  CHECK(diags_mention(&d, "gnuplot exited with status 1") && diags_mention(&d, "undefined variable: oops"));
+  CHECK(!exists("fails.svg") && exists("fails.gp") && exists("fails.dat"));
+  DIR *dir = opendir(tmpdir);
+  int tmpfiles = 0;
+  struct dirent *e;
+  while (dir && (e = readdir(dir)))
+    if (strstr(e->d_name, ".tmp")) tmpfiles++;
+  if (dir) closedir(dir);
+  CHECK(tmpfiles == 0);
+  diag_free(&d);
+  results_free(&r);
+}
+
 /* ---- the progress line ------------------------------------------------------------------------- */
 
 static void test_progress(void) {
@@ -593,6 +628,8 @@ int main(void) {
   have_gnuplot = system("command -v gnuplot >/dev/null 2>&1") == 0;
   test_progress();
   test_missing_gnuplot();
+  clear_dir();
+  test_failing_gnuplot();
   clear_dir();
   if (have_gnuplot) {
     test_transient();
