@@ -772,6 +772,7 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
       if (parts.v[k].x->kind != X_NUM) s->linear = 0;
     }
     s->prog = xprog_compile(B.p, n + parts.n, outs);
+    s->prog_res = xprog_compile(B.p, n, outs);
     free(outs);
   }
   vec_free(parts);
@@ -825,6 +826,7 @@ void form_free(mp_system *s) {
   free(s->colptr);
   free(s->rowind);
   xprog_free(s->prog);
+  xprog_free(s->prog_res);
   free(s->part_pos);
   free(s->part_deriv);
   free(s->diag_pos);
@@ -849,7 +851,7 @@ void form_set(mp_system *s, double t, const double *x, const double *xd) {
 int form_eval(mp_system *s, double t, const double *x, const double *xd, double cj, double *r, int jac, int *bad_eq) {
   form_set(s, t, x, xd);
   xeval ev = {s->vals, t, s->delay, s->delay_user};
-  xprog_eval(s->prog, &ev, s->out);
+  xprog_eval(jac || !s->prog_res ? s->prog : s->prog_res, &ev, s->out);
   int n = s->n, status = 0;
   for (int i = 0; i < n; i++) {
     r[i] = s->out[i];

@@ -50,8 +50,10 @@ typedef struct mp_system {
   /* Jacobian pattern, compressed sparse columns */
   int nnz;
   int *colptr, *rowind;
-  /* the compiled program: outputs [F_0 .. F_{n-1}, partial_0 .. partial_{npart-1}] */
+  /* the compiled programs: prog's outputs are [F_0 .. F_{n-1}, partial_0 .. partial_{npart-1}],
+   * prog_res's the residuals alone (most evaluations in a Newton iteration need no Jacobian) */
   xprog *prog;
+  xprog *prog_res;
   int npart;
   int *part_pos;          /* index into the CSC values */
   unsigned char *part_deriv; /* the partial is with respect to a derivative (scaled by cj) */

@@ -122,7 +122,9 @@ static void merge_rows(mp_table *dst, mp_table *src, int swept, double sv) {
 static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *trt, mp_table *fot, int swept,
                         double sweep_value) {
   const m_section *sec = &m->sections.v[k];
-  mp_system *s = form_build(m, R->d);
+  /* the nominal model's system is formulated once; a swept model gets its own */
+  int own = !(m == R->in->model && R->in->sys);
+  mp_system *s = own ? form_build(m, R->d) : R->in->sys;
   if (!s) {
     R->status = 1;
     return;
@@ -166,7 +168,7 @@ static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *
   items_free(ip);
   arena_free(&a);
   ls_free(run.ls);
-  form_free(s);
+  if (own) form_free(s);
 }
 
 static void run_dc_sweep(runner *R, int k) {

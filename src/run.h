@@ -10,6 +10,7 @@ typedef struct run_input {
   const ast_file *ast;        /* for sweeps, which re-elaborate */
   const elab_opts *eopts;
   mp_model *model;            /* the nominal model */
+  struct mp_system *sys;      /* its formulated system, built once (NULL: build it) */
   const char *outdir;         /* -o DIR, or NULL */
   int dynast;                 /* --dynast */
   int quiet;

@@ -21,6 +21,7 @@ struct mp_session {
   const char *path;
   elab_opts eopts;
   int printed;   /* diagnostics already printed */
+  mp_system *sys;  /* the model's formulation, from the structural checks of the load */
 };
 
 mp_session *mp_session_new(void) {
@@ -32,6 +33,7 @@ mp_session *mp_session_new(void) {
 
 void mp_session_free(mp_session *s) {
   if (!s) return;
+  form_free(s->sys);
   model_free(s->model);
   vec_free(s->def_names);
   vec_free(s->def_values);
@@ -75,6 +77,8 @@ static int status_of_errors(const mp_session *s) {
 }
 
 static int load_source(mp_session *s, mp_source *src) {
+  form_free(s->sys);
+  s->sys = NULL;
   model_free(s->model);
   s->model = NULL;
   if (s->d.nerrors) return status_of_errors(s);
@@ -91,13 +95,12 @@ static int load_source(mp_session *s, mp_source *src) {
   s->model = elab_model(s->ast, o, &s->d);
   if (!s->model) return status_of_errors(s);
   /* the structural checks of the formulation belong to "is the model right" too */
-  mp_system *sys = form_build(s->model, &s->d);
-  if (!sys) {
+  s->sys = form_build(s->model, &s->d);
+  if (!s->sys) {
     model_free(s->model);
     s->model = NULL;
     return MP_MODEL_ERROR;
   }
-  form_free(sys);
   return MP_OK;
 }
 
@@ -282,15 +285,13 @@ void mp_session_print_params(const mp_session *s, FILE *f) {
 
 int mp_session_print_equations(mp_session *s, FILE *f) {
   if (!s->model) return MP_MODEL_ERROR;
-  mp_system *sys = form_build(s->model, &s->d);
-  if (!sys) return MP_MODEL_ERROR;
-  form_print(sys, f);
-  form_free(sys);
+  if (!s->sys) return MP_MODEL_ERROR;
+  form_print(s->sys, f);
   return MP_OK;
 }
 
 int mp_session_run(mp_session *s, const mp_run_options *o, FILE *out) {
   if (!s->model) return MP_MODEL_ERROR;
-  run_input in = {s->ast, &s->eopts, s->model, o->outdir, o->dynast, o->quiet, o->rtol, o->atol, o->plot};
+  run_input in = {s->ast, &s->eopts, s->model, s->sys, o->outdir, o->dynast, o->quiet, o->rtol, o->atol, o->plot};
   return run_model(&in, &s->d, out);
 }
