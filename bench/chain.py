@@ -29,9 +29,10 @@ For each N the script
      ladders until its max abs error, over the same outputs at ngspice's own time points (no
      interpolation, which favours ngspice), is <= the error mpsim reached in its comparison row:
      TMAX halved from 0.01 s at ngspice's default reltol 1e-3, and reltol 1e-4, 1e-5, ... at
-     TMAX 0.01 s; the comparison uses the fastest run of either ladder that reaches the error (at
-     N <= 100 the TMAX ladder tends to win, at N >= 1000 the reltol one). A ladder stops at a run
-     slower than the best so far or longer than --ng-timeout (120 s; the tables say so);
+     TMAX 0.01 s; the comparison uses the fastest run (CPU time) of either ladder that reaches
+     the error (at N <= 100 the TMAX ladder tends to win, at N >= 1000 the reltol one). A ladder
+     stops at a run slower than the best so far or longer than --ng-timeout (120 s; the tables
+     say so);
   5. prints Markdown tables and writes them to bench/results.md (or --results FILE).
 
 Wall times are those of whole processes (time.perf_counter around the subprocess: start-up,
@@ -235,6 +236,7 @@ def run_ngspice(ngspice, n, d, tmax, opts, repeat, timeout):
 # ---- the benchmark ---------------------------------------------------------------------------
 
 def bench_one(n, a, d, log):
+    load = os.getloadavg()[0]
     cols = write_dyn(n, os.path.join(d, f"chain_{n}.dyn"))
     tg = np.linspace(0, T_END, NPRINT + 1)
     ref_grid = exact_modal(n, tg)
@@ -289,6 +291,9 @@ def bench_one(n, a, d, log):
         ladders = [[(1e-3, T_END / NPRINT / 2 ** i) for i in range(a.ng_halvings + 1)],
                    [(10.0 ** -e, T_END / NPRINT) for e in range(4, 11)]]
         for ladder in ladders:
+            if ng and not ng[0]["points"]:
+                ng_note += "; the cheapest run timed out, so the other ladder was not tried"
+                break
             for reltol, tmax in ladder:
                 opts = f"method={a.ng_method} reltol={reltol:g}"
                 try:
@@ -310,7 +315,9 @@ def bench_one(n, a, d, log):
                     break
     elif a.ngspice:
         ng_note = f"not run (N > --ng-max-n {a.ng_max_n})"
-    return dict(n=n, mpsim=runs, chosen=chosen, ngspice=ng, ng_note=ng_note)
+    else:
+        ng_note = "not run (--ngspice '')"
+    return dict(n=n, load=load, mpsim=runs, chosen=chosen, ngspice=ng, ng_note=ng_note)
 
 
 def fmt_t(s):
@@ -328,11 +335,12 @@ def tables(results, a):
     out.append(f"### Summary (target max error {a.target:g})\n")
     out.append("mpsim: the loosest rtol that meets the target; ngspice: its fastest run (CPU time) whose max "
                "error is at most mpsim's. Times are whole processes; \"analysis\" is mpsim's own transient "
-               "time (JSON wall_time_s) and ms/step divides it by the steps.\n")
-    out.append("| N | mpsim rtol | steps | Newton it. | LU | mpsim wall [s] | mpsim CPU [s] | analysis [s] "
+               "time (JSON wall_time_s) and ms/step divides it by the steps; load is the 1-minute load "
+               f"average when the N started ({os.cpu_count()} CPUs).\n")
+    out.append("| N | load | mpsim rtol | steps | Newton it. | LU | mpsim wall [s] | mpsim CPU [s] | analysis [s] "
                "| ms/step | mpsim max error | ngspice settings | ngspice points | ngspice wall [s] "
                "| ngspice CPU [s] | ngspice max error | wall ratio ngspice/mpsim | CPU ratio ngspice/mpsim |")
-    out.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|")
+    out.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|")
     for R in results:
         c, g = R["chosen"], ng_best(R)
         if g:
@@ -346,7 +354,8 @@ def tables(results, a):
                   f"{fmt_t(best['wall'])} s); {why} | — | — | — | — | — | —" if best
                   else f"{why} | — | — | — | — | — | —")
         cmark = "" if c["err"] <= a.target else " (target not met)"
-        out.append(f"| {R['n']} | {c['rtol']:g}{' (default)' if c['default'] else ''}{cmark} | {c['steps']} | "
+        out.append(f"| {R['n']} | {R['load']:.1f} | {c['rtol']:g}{' (default)' if c['default'] else ''}{cmark} | "
+                   f"{c['steps']} | "
                    f"{c['newton']} | {c['lu']} | {fmt_t(c['wall'])} | {fmt_t(c['cpu'])} | {fmt_t(c['analysis'])} | "
                    f"{c['ms_step']:.3g} | {c['err']:.2e} | {ng} |")
     out.append("\n### Every mpsim run\n")
@@ -359,7 +368,7 @@ def tables(results, a):
             out.append(f"| {R['n']} | {r['rtol']:g}{' (default)' if r['default'] else ''} | {r['steps']} | "
                        f"{r['rejected']} | {r['newton']} | {r['lu']} | {fmt_t(r['wall'])} | {fmt_t(r['cpu'])} | "
                        f"{fmt_t(r['analysis'])} | {r['ms_step']:.3g} | {e[0]:.1e} | {e[1]:.1e} | {e[2]:.1e} |")
-    out.append(f"\n### Every ngspice run (TSTEP = TMAX; error at ngspice's own time points)\n")
+    out.append("\n### Every ngspice run (TSTEP = TMAX; error at ngspice's own time points)\n")
     out.append("| N | .options | TMAX [s] | time points | wall [s] | CPU [s] | max error |")
     out.append("|---:|---|---:|---:|---:|---:|---:|")
     for R in results:
@@ -423,7 +432,7 @@ def main():
     a.mpsim = os.path.join(base, "mpsim")
     shutil.copy2(src, a.mpsim)
     rev = version_of(["git", "-C", os.path.dirname(src), "describe", "--always", "--dirty"])
-    head = [f"# Chain benchmark results\n",
+    head = ["# Chain benchmark results\n",
             f"- date: {datetime.datetime.now().isoformat(timespec='seconds')}",
             f"- machine: {machine()}",
             f"- mpsim: {src} (sha256 {digest}, tree {rev}), {version_of([a.mpsim, '--version'])}",
