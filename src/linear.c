@@ -79,8 +79,8 @@ static xnode *expand_def(void *user, int var) {
 
 static void collect_var(void *user, int var) { vec_push(*(ivec *)user, var); }
 
-int lin_setup(mp_system *s, const m_section *sec, const m_item *outs, int nout, int input, lin_sys *L, mp_diags *d,
-              int quiet, char **msg) {
+int lin_setup(mp_system *s, const m_section *sec, const m_item *outs, int nout, int input, lin_sys *L,
+              mp_diags *d, int quiet, char **msg) {
   (void)sec;
   memset(L, 0, sizeof *L);
   int n = s->n;
@@ -138,8 +138,8 @@ int lin_setup(mp_system *s, const m_section *sec, const m_item *outs, int nout, 
       } else if (val != 0) {
         strbuf b = {0}, nm = {0};
         model_var_name(s->m, v, &nm);
-        sb_printf(&b, "the output '%s' reads %s, which is not a variable of the linearised system", outs[j].text,
-                  sb_str(&nm));
+        sb_printf(&b, "the output '%s' reads %s, which is not a variable of the linearised system",
+                  outs[j].text, sb_str(&nm));
         sb_free(&nm);
         *msg = sb_take(&b);
         rc = 2;
@@ -184,13 +184,15 @@ typedef struct sparse_row {
   double *v0, *v1;
 } sparse_row;
 
-int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, int *ndone, char **msg) {
+int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, lin_eval_info *info, char **msg) {
   int n = L->n, nnz = L->nnz, nout = L->nout;
-  if (ndone) *ndone = 0;
+  lin_eval_info dummy;
+  if (!info) info = &dummy;
+  memset(info, 0, sizeof *info);
   if (ns <= 0) return 0;
   if (n == 0 || !L->B) {
     for (int i = 0; i < ns * nout; i++) H[i] = 0;
-    if (ndone) *ndone = ns;
+    info->ndone = ns;
     return 0;
   }
   /* the output rows as sparse lists */
@@ -227,6 +229,7 @@ int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, int *ndone, char
     int fresh = !num;
     if (num) {
       /* keep the pivot order while it stays sound */
+      info->refactors++;
       if (!klu_z_refactor(Ap, Ai, Ax, sym, num, &c) || c.status != KLU_OK || !klu_z_rcond(sym, num, &c) ||
           !(c.rcond > 1e-3 * rc_fresh))
         fresh = 1;
@@ -234,6 +237,7 @@ int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, int *ndone, char
     if (fresh) {
       if (num) klu_z_free_numeric(&num, &c);
       num = klu_z_factor(Ap, Ai, Ax, sym, &c);
+      info->factors++;
       if (!num || c.status != KLU_OK || !klu_z_rcond(sym, num, &c) || !(c.rcond > 1e-300)) {
         strbuf sb = {0};
         int col = c.singular_col >= 0 && c.singular_col < n ? c.singular_col : -1;
@@ -272,13 +276,17 @@ int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, int *ndone, char
         }
       }
       double berr = 0, wmax = 0;
-      for (int k = 0; k < n; k++) wmax = fmax(wmax, wt[k]);
-      double floor_ = 1e-30 * wmax; /* rows 30 orders below the largest are noise, not accuracy */
       for (int k = 0; k < n; k++)
-        if (wt[k] > floor_) berr = fmax(berr, (fabs(rr[2 * k]) + fabs(rr[2 * k + 1])) / wt[k]);
+        if (wt[k] > wmax) wmax = wt[k];
+      double floor_ = 1e-30 * wmax; /* rows 30 orders below the largest are noise, not accuracy */
+      for (int k = 0; k < n; k++) {
+        double e = fabs(rr[2 * k]) + fabs(rr[2 * k + 1]);
+        if (wt[k] > floor_ && e > berr * wt[k]) berr = e / wt[k];
+      }
       if (berr > 1e-14) {
         klu_z_solve(sym, num, n, 1, rr, &c);
         for (int k = 0; k < 2 * n; k++) b[k] += rr[k];
+        info->refined++;
       }
     }
     const cplx *X = (const cplx *)(void *)b;
@@ -288,7 +296,7 @@ int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, int *ndone, char
       for (int q = 0; q < r->n; q++) h += (r->v0[q] + sv[i] * r->v1[q]) * X[r->idx[q]];
       H[(size_t)i * nout + j] = h;
     }
-    if (ndone) *ndone = i + 1;
+    info->ndone = i + 1;
   }
   if (!sym && !status) {
     *msg = xstrdup("the sparse analysis of G + sC failed");
@@ -317,9 +325,12 @@ int lin_freq_grid(const m_section *sec, double **f) {
   double *g = xmalloc(sizeof(double) * (size_t)n);
   double l1 = log10(f1), l2 = log10(f2);
   for (int i = 0; i < n; i++) {
-    if (n == 1) g[i] = f1;
-    else if (sec->lin) g[i] = f1 + (f2 - f1) * i / (n - 1);
-    else g[i] = pow(10, l1 + (l2 - l1) * i / (n - 1));
+    if (n == 1)
+      g[i] = f1;
+    else if (sec->lin)
+      g[i] = f1 + (f2 - f1) * i / (n - 1);
+    else
+      g[i] = pow(10, l1 + (l2 - l1) * i / (n - 1));
   }
   g[0] = f1;
   if (n > 1) g[n - 1] = f2;
@@ -330,8 +341,10 @@ int lin_freq_grid(const m_section *sec, double **f) {
 /* ---- section drivers --------------------------------------------------------------------------------- */
 
 static void set_status(int *status, int st) {
-  if (st == 1) *status = 1;
-  else if (st >= 2 && *status != 1 && *status < st) *status = st;
+  if (st == 1)
+    *status = 1;
+  else if (st >= 2 && *status != 1 && *status < st)
+    *status = st;
 }
 
 static const char *col_unit(const char *u) { return u && *u ? u : NULL; }
@@ -344,26 +357,34 @@ static m_item *section_outputs(const mp_model *m, const m_section *sec, int *n, 
   }
   int cap = m->nodes.n + m->signals.n + 1, k = 0;
   m_item *it = arena_alloc(a, sizeof(m_item) * (size_t)cap);
-  for (int i = 1; i < m->nodes.n; i++) it[k++] = (m_item){m->nodes.v[i].name, NULL, x_var(m->pool, m->nodes.v[i].v), m->nodes.v[i].loc};
+  for (int i = 1; i < m->nodes.n; i++)
+    it[k++] = (m_item){m->nodes.v[i].name, NULL, x_var(m->pool, m->nodes.v[i].v), m->nodes.v[i].loc};
   for (int i = 0; i < m->signals.n; i++)
-    it[k++] = (m_item){m->signals.v[i].name, m->signals.v[i].doc.unit, x_var(m->pool, m->signals.v[i].var), m->signals.v[i].loc};
+    it[k++] = (m_item){m->signals.v[i].name, m->signals.v[i].doc.unit, x_var(m->pool, m->signals.v[i].var),
+                       m->signals.v[i].loc};
   *n = k;
   return it;
 }
 
 static const char *section_title(int kind) {
   switch (kind) {
-    case SEC_AC: return "*AC";
-    case SEC_PZ: return "*PZ";
-    case SEC_TRA: return "*TRA";
-    case SEC_FRE: return "*FRE";
-    default: return "section";
+    case SEC_AC:
+      return "*AC";
+    case SEC_PZ:
+      return "*PZ";
+    case SEC_TRA:
+      return "*TRA";
+    case SEC_FRE:
+      return "*FRE";
+    default:
+      return "section";
   }
 }
 
 /* Frequency-response table: freq, then |item|, dB(item), arg(item) per output, the phase unwrapped
  * along the sweep from its value in (-180, 180] at the first point. */
-static void fill_freq_table(mp_table *t, const m_item *outs, int nout, const double *f, int nf, const cplx *H) {
+static void fill_freq_table(mp_table *t, const m_item *outs, int nout, const double *f, int nf,
+                            const cplx *H) {
   table_add_col(t, "freq", "Hz");
   strbuf b = {0};
   for (int j = 0; j < nout; j++) {
@@ -407,8 +428,10 @@ static void fail_table(mp_table *t, char *msg, int *status) {
 /* The sorted order of analyses.md for the report. */
 static void fmt_cplx(strbuf *b, cplx z) {
   double re = creal(z), im = cimag(z);
-  if (im == 0) sb_printf(b, "%.10g", re);
-  else sb_printf(b, "%.10g %s %.10gj", re, im < 0 ? "-" : "+", fabs(im));
+  if (im == 0)
+    sb_printf(b, "%.10g", re);
+  else
+    sb_printf(b, "%.10g %s %.10gj", re, im < 0 ? "-" : "+", fabs(im));
 }
 
 static void poly_from_roots(const cplx *r, int n, double lead, double *c) {
@@ -423,16 +446,21 @@ static void poly_from_roots(const cplx *r, int n, double lead, double *c) {
   free(w);
 }
 
+/* c[0] + c[1] s + ... + c[n] s^n with 10 significant digits ("s^2", not "1*s^2"). */
 static void print_poly(strbuf *b, const double *c, int n) {
   int first = 1;
   for (int k = 0; k <= n; k++) {
     if (c[k] == 0 && n > 0) continue;
     double v = c[k];
-    if (!first) sb_puts(b, v < 0 ? " - " : " + ");
-    else if (v < 0) sb_puts(b, "-");
-    double a = fabs(v);
-    if (k == 0 || a != 1) sb_printf(b, "%.10g", a);
-    if (k >= 1) sb_printf(b, "%ss%s", (k == 0 || a != 1) ? "*" : "", "");
+    if (!first)
+      sb_puts(b, v < 0 ? " - " : " + ");
+    else if (v < 0)
+      sb_puts(b, "-");
+    char num[40];
+    snprintf(num, sizeof num, "%.10g", fabs(v));
+    int one = strcmp(num, "1") == 0;
+    if (k == 0 || !one) sb_puts(b, num);
+    if (k >= 1) sb_puts(b, one ? "s" : "*s");
     if (k >= 2) sb_printf(b, "^%d", k);
     first = 0;
   }
@@ -473,8 +501,10 @@ static int write_atomic(const char *dir, const char *name, const char *text, cha
     if (err) unlink(tmp);
   }
   free(tmp);
-  if (path_out) *path_out = final;
-  else free(final);
+  if (path_out)
+    *path_out = final;
+  else
+    free(final);
   errno = err;
   return err ? -1 : 0;
 }
@@ -490,8 +520,8 @@ static int ensure_dir(const char *dir) {
 }
 
 /* The *PZ report: console text and the pz.txt file. */
-static void pz_report(const run_input *in, mp_diags *d, mp_results *res, const m_section *sec, const lin_sys *L,
-                      const lin_pz *P, FILE *out, int *status) {
+static void pz_report(const run_input *in, mp_diags *d, mp_results *res, const m_section *sec,
+                      const lin_sys *L, const lin_pz *P, FILE *out, int *status) {
   const mp_model *m = in->model;
   strbuf con = {0}, fil = {0};
   if (res->title && *res->title) sb_printf(&con, "%s — ", res->title);
@@ -501,15 +531,18 @@ static void pz_report(const run_input *in, mp_diags *d, mp_results *res, const m
     sb_printf(&con, "input: %s (%s)\n", m->elems.v[L->input].name, el_type_names[m->elems.v[L->input].type]);
     sb_printf(&fil, "# input %s\n", m->elems.v[L->input].name);
   }
-  sb_printf(&con, "%d poles (finite eigenvalues of the pencil of %d unknowns; %d infinite)\n", P->npoles, P->n, P->ninf);
+  sb_printf(&con, "%d poles (finite eigenvalues of the pencil of %d unknowns; %d infinite)\n", P->npoles,
+            P->n, P->ninf);
   sb_printf(&con, "%5s  %22s  %22s  %16s  %12s\n", "k", "real", "imag", "fn [Hz]", "zeta");
-  sb_printf(&fil, "# %d finite poles; %d infinite eigenvalues of %d; columns: pole K RE IM FN_HZ ZETA\n", P->npoles,
-            P->ninf, P->n);
+  sb_printf(&fil, "# %d finite poles; %d infinite eigenvalues of %d; columns: pole K RE IM FN_HZ ZETA\n",
+            P->npoles, P->ninf, P->n);
   for (int i = 0; i < P->npoles; i++) {
     double fn, zeta;
     pole_info(P->poles[i], &fn, &zeta);
-    sb_printf(&con, "%5d  %22.15g  %22.15g  %16.10g  %12.8g\n", i + 1, creal(P->poles[i]), cimag(P->poles[i]), fn, zeta);
-    sb_printf(&fil, "pole %d %.17g %.17g %.17g %.17g\n", i + 1, creal(P->poles[i]), cimag(P->poles[i]), fn, zeta);
+    sb_printf(&con, "%5d  %22.15g  %22.15g  %16.10g  %12.8g\n", i + 1, creal(P->poles[i]), cimag(P->poles[i]),
+              fn, zeta);
+    sb_printf(&fil, "pole %d %.17g %.17g %.17g %.17g\n", i + 1, creal(P->poles[i]), cimag(P->poles[i]), fn,
+              zeta);
   }
   if (L->input < 0) sb_puts(&con, "no INPUT: poles only\n");
   for (int j = 0; j < P->ntf; j++) {
@@ -536,15 +569,25 @@ static void pz_report(const run_input *in, mp_diags *d, mp_results *res, const m
       sb_puts(&a, " with zero ");
       fmt_cplx(&a, tf->cz[i]);
       sb_printf(&con, "  cancelled: pole %s\n", sb_str(&a));
-      sb_printf(&fil, "# cancelled %s: pole %.17g %.17g zero %.17g %.17g\n", name, creal(tf->cp[i]), cimag(tf->cp[i]),
-                creal(tf->cz[i]), cimag(tf->cz[i]));
+      sb_printf(&fil, "# cancelled %s: pole %.17g %.17g zero %.17g %.17g\n", name, creal(tf->cp[i]),
+                cimag(tf->cp[i]), creal(tf->cz[i]), cimag(tf->cz[i]));
       sb_free(&a);
+    }
+    if (!(tf->fit_err <= 1e-6)) {
+      sb_printf(
+          &con,
+          "  warning: the factored form differs from the direct solution by %.3g (relative): these zeros "
+          "are numerically unreliable (ill-conditioned, e.g. of high multiplicity)\n",
+          tf->fit_err);
+      sb_printf(&fil, "# warning %s: the factored form differs from the direct solution by %.3g (relative)\n",
+                name, tf->fit_err);
     }
     sb_printf(&con, "  gain K = %.15g in H = K*prod(s - z)/prod(s - p)\n", tf->K);
     sb_printf(&fil, "gain %s %.17g\n", name, tf->K);
     int deg = tf->nz > tf->np ? tf->nz : tf->np;
     if (deg <= 30 && isfinite(tf->K)) {
-      double *num = xcalloc((size_t)tf->nz + 1, sizeof(double)), *den = xcalloc((size_t)tf->np + 1, sizeof(double));
+      double *num = xcalloc((size_t)tf->nz + 1, sizeof(double)),
+             *den = xcalloc((size_t)tf->np + 1, sizeof(double));
       poly_from_roots(tf->z, tf->nz, tf->K, num);
       poly_from_roots(tf->p, tf->np, 1, den);
       strbuf h = {0};
@@ -588,21 +631,28 @@ void lin_section(const run_input *in, mp_diags *d, mp_results *res, int k, FILE 
   const mp_model *m = in->model;
   const m_section *sec = &m->sections.v[k];
   int kind = sec->kind;
-  int input = lin_default_input(m, sec);
+  /* AC, TRA and FRE may leave INPUT to the model's only independent source; PZ without it gives
+   * the poles only */
+  int input = kind == SEC_PZ ? sec->input : lin_default_input(m, sec);
   if (input >= 0 && !lin_source_independent(m, input)) {
-    diag_error(d, sec->loc, "INPUT %s: the source's value reads variables of the model; the input of a linear "
-               "analysis is an independent source", m->elems.v[input].name);
+    diag_error(d, sec->loc,
+               "INPUT %s: the source's value reads variables of the model; the input of a linear "
+               "analysis is an independent source",
+               m->elems.v[input].name);
     set_status(status, 1);
     return;
   }
   if (input < 0 && kind != SEC_PZ) {
-    diag_error(d, sec->loc, "the %s section needs 'INPUT source;': the model has %s independent source (E or J)",
+    diag_error(d, sec->loc,
+               "the %s section needs 'INPUT source;': the model has %s independent source (E or J)",
                section_title(kind), input == -2 ? "more than one" : "no");
     set_status(status, 1);
     return;
   }
   if (input < 0) input = -1;
-  mp_system *s = form_build(m, d);
+  /* the nominal model's system when the run has it formulated already */
+  int own = !in->sys;
+  mp_system *s = own ? form_build(m, d) : in->sys;
   if (!s) {
     set_status(status, 1);
     return;
@@ -622,8 +672,9 @@ void lin_section(const run_input *in, mp_diags *d, mp_results *res, int k, FILE 
                   kind == SEC_AC ? "frequency response" : "frequency characteristic (from poles and zeros)");
     vec_push(res->tables, t);
   } else if (kind == SEC_TRA) {
-    t = table_new(sec->index, "tra", sec->impulse ? "impulse response (inverse Laplace transform)"
-                                                  : "step response (inverse Laplace transform)");
+    t = table_new(sec->index, "tra",
+                  sec->impulse ? "impulse response (inverse Laplace transform)"
+                               : "step response (inverse Laplace transform)");
     vec_push(res->tables, t);
   }
   if (rc) {
@@ -639,14 +690,15 @@ void lin_section(const run_input *in, mp_diags *d, mp_results *res, int k, FILE 
   if (kind == SEC_AC) {
     double *f;
     int nf = lin_freq_grid(sec, &f);
-    cplx *sv = xmalloc(sizeof(cplx) * (size_t)nf), *H = xcalloc((size_t)nf * (size_t)(nout + 1), sizeof(cplx));
+    cplx *sv = xmalloc(sizeof(cplx) * (size_t)nf),
+         *H = xcalloc((size_t)nf * (size_t)(nout + 1), sizeof(cplx));
     for (int i = 0; i < nf; i++) sv[i] = 2 * PI * f[i] * I;
     double t0 = now_seconds();
-    int rows = 0;
-    int st = lin_eval(&L, sv, nf, H, &rows, &msg);
+    lin_eval_info info;
+    int st = lin_eval(&L, sv, nf, H, &info, &msg);
     t->stats.wall_seconds = now_seconds() - t0;
-    t->stats.factorizations = rows;
-    fill_freq_table(t, outs, nout, f, rows, H);
+    t->stats.factorizations = info.factors + info.refactors;
+    fill_freq_table(t, outs, nout, f, info.ndone, H);
     if (st) fail_table(t, msg, status);
     free(f);
     free(sv);
@@ -667,6 +719,12 @@ void lin_section(const run_input *in, mp_diags *d, mp_results *res, int k, FILE 
     lin_pz_free(&P);
     goto done;
   }
+  for (int j = 0; j < P.ntf && kind != SEC_PZ; j++)
+    if (!(P.tf[j].fit_err <= 1e-6))
+      diag_warning(d, sec->loc,
+                   "the poles and zeros of %s reproduce the direct solution only to %.3g (relative): "
+                   "its zeros are ill-conditioned and this section's result for it is unreliable",
+                   outs[j].text, P.tf[j].fit_err);
   if (kind == SEC_PZ) {
     pz_report(in, d, res, sec, &L, &P, out, status);
   } else if (kind == SEC_FRE) {
@@ -693,8 +751,11 @@ void lin_section(const run_input *in, mp_diags *d, mp_results *res, int k, FILE 
       sb_printf(&b, "  %s(t) = ", outs[j].text);
       lin_resp_print(&R[j], &b);
       sb_puts(&b, "\n");
-      if (R[j].improper) sb_printf(&b, "  (%s: the transform is improper; derivatives of delta(t) are left out)\n", outs[j].text);
-      else if (R[j].delta != 0) sb_printf(&b, "  (%s: the delta(t) term is left out of the table)\n", outs[j].text);
+      if (R[j].improper)
+        sb_printf(&b, "  (%s: the transform is improper; derivatives of delta(t) are left out)\n",
+                  outs[j].text);
+      else if (R[j].delta != 0)
+        sb_printf(&b, "  (%s: the delta(t) term is left out of the table)\n", outs[j].text);
     }
     fputs(sb_str(&b), out);
     sb_free(&b);
@@ -714,5 +775,5 @@ void lin_section(const run_input *in, mp_diags *d, mp_results *res, int k, FILE 
 done:
   lin_free(&L);
   arena_free(&a);
-  form_free(s);
+  if (own) form_free(s);
 }

@@ -28,20 +28,20 @@ typedef double complex cplx;
 /* ---- the linearised system ---------------------------------------------------------------------- */
 
 typedef struct lin_sys {
-  mp_system *s;          /* not owned: the pattern (s->colptr, s->rowind) and the names */
+  mp_system *s; /* not owned: the pattern (s->colptr, s->rowind) and the names */
   int n, nnz;
-  double *G, *C;         /* values on s's pattern */
-  int input;             /* the INPUT element, -1 when none */
-  double *B;             /* dense column of n values; NULL when there is no input */
+  double *G, *C; /* values on s's pattern */
+  int input;     /* the INPUT element, -1 when none */
+  double *B;     /* dense column of n values; NULL when there is no input */
   int nout;
-  double **c0, **c1;     /* per output: dense rows of n values (c1: the factor of s) */
-  const m_item *outs;    /* the output items (not owned) */
+  double **c0, **c1;  /* per output: dense rows of n values (c1: the factor of s) */
+  const m_item *outs; /* the output items (not owned) */
 } lin_sys;
 
 /* Builds L for the section's outputs and the input element `input` (-1: none). Returns 0, or 2
  * after a numerical failure (the operating point) described in *msg (malloc'ed). */
-int lin_setup(mp_system *s, const m_section *sec, const m_item *outs, int nout, int input, lin_sys *L, mp_diags *d,
-              int quiet, char **msg);
+int lin_setup(mp_system *s, const m_section *sec, const m_item *outs, int nout, int input, lin_sys *L,
+              mp_diags *d, int quiet, char **msg);
 void lin_free(lin_sys *L);
 
 /* The input of a section: its INPUT, else the model's only independent E or J; -1 when there is
@@ -50,10 +50,20 @@ void lin_free(lin_sys *L);
 int lin_default_input(const mp_model *m, const m_section *sec);
 int lin_source_independent(const mp_model *m, int elem);
 
+/* What lin_eval did. */
+typedef struct lin_eval_info {
+  int ndone;      /* points computed */
+  long factors;   /* fresh factorisations (pivoting) */
+  long refactors; /* refactorisations with the kept pivot order */
+  long refined;   /* points that took a step of iterative refinement */
+} lin_eval_info;
+
 /* H at each of the ns complex frequencies s (rad/s), into H[i*nout + j] (output j). Sparse complex
- * LU (KLU): analysed once, refactored per point. Returns 0, or 2 when G + sC is singular at a
- * point (*msg says where; H holds the *ndone points before it). */
-int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, int *ndone, char **msg);
+ * LU (KLU): analysed once, refactored per point while the pivots stay sound; one step of iterative
+ * refinement where the componentwise backward error is above rounding. Returns 0, or 2 when
+ * G + sC is singular at a point (*msg says where; H holds the info->ndone points before it). info
+ * may be NULL. */
+int lin_eval(const lin_sys *L, const cplx *sv, int ns, cplx *H, lin_eval_info *info, char **msg);
 
 /* The frequency grid of an *AC / *FRE section in Hz (malloc'ed into *f); returns the count. */
 int lin_freq_grid(const m_section *sec, double **f);
@@ -63,22 +73,25 @@ int lin_freq_grid(const m_section *sec, double **f);
 /* One OUTPUT/INPUT transfer function in factored form H = K * prod(s - z) / prod(s - p). */
 typedef struct lin_tf {
   int nz, np;
-  cplx *z, *p;           /* after cancellation, sorted (|imag|, then real, then imag) */
+  cplx *z, *p; /* after cancellation, sorted (|imag|, then real, then imag) */
   int ncancel;
-  cplx *cz, *cp;         /* the cancelled pairs: zero cz[i] with pole cp[i] */
+  cplx *cz, *cp; /* the cancelled pairs: zero cz[i] with pole cp[i] */
   double K;
-  int zero;              /* H is identically zero */
-  int nzeros_all;        /* finite zeros before cancellation */
+  int zero;       /* H is identically zero */
+  int nzeros_all; /* finite zeros before cancellation */
+  double fit_err; /* largest relative difference between the factored form and the direct
+                     sparse solve at the check points: above 1e-6 the zeros are numerically
+                     unreliable (zeros of high multiplicity, say) */
 } lin_tf;
 
 typedef struct lin_pz {
-  int n;                 /* unknowns of the full system */
-  int nred;              /* size of the pencil after the exact elimination */
-  int state_space;       /* the reduced C was invertible: standard eigenproblems */
+  int n;           /* unknowns of the full system */
+  int nred;        /* size of the pencil after the exact elimination */
+  int state_space; /* the reduced C was invertible: standard eigenproblems */
   int npoles;
-  cplx *poles;           /* every finite eigenvalue, sorted */
-  int ninf;              /* infinite eigenvalues (n - npoles) */
-  int ntf;               /* = L->nout when there is an input, else 0 */
+  cplx *poles; /* every finite eigenvalue, sorted */
+  int ninf;    /* infinite eigenvalues (n - npoles) */
+  int ntf;     /* = L->nout when there is an input, else 0 */
   lin_tf *tf;
   double seconds;
 } lin_pz;
@@ -113,8 +126,8 @@ typedef struct lin_term {
 typedef struct lin_resp {
   int nterms;
   lin_term *t;
-  double delta;          /* coefficient of delta(t) (a direct part of the Laplace transform) */
-  int improper;          /* derivatives of delta(t) too: the transform is improper beyond that */
+  double delta; /* coefficient of delta(t) (a direct part of the Laplace transform) */
+  int improper; /* derivatives of delta(t) too: the transform is improper beyond that */
 } lin_resp;
 
 /* Inverse Laplace transform of H(s)/s (step) or H(s) (impulse). */

@@ -55,6 +55,11 @@ static double fro(const double *a, size_t n) {
   return scale * sqrt(s);
 }
 
+static int dbl_cmp(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return x < y ? -1 : x > y;
+}
+
 static double now_seconds(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -107,14 +112,14 @@ int lin_gen_eig(int n, double *A, double *B, cplx *ev, int *singular) {
 /* ---- exact elimination of the algebraic part ---------------------------------------------------------- */
 
 typedef struct reduced {
-  int n2;                 /* size of the reduced pencil */
-  int nelim;              /* unknowns eliminated */
-  double *Gr;             /* dense column-major n2 x n2 */
-  int *Cp, *Ci;           /* Cr: sparse CSC n2 x n2 */
+  int n2;       /* size of the reduced pencil */
+  int nelim;    /* unknowns eliminated */
+  double *Gr;   /* dense column-major n2 x n2 */
+  int *Cp, *Ci; /* Cr: sparse CSC n2 x n2 */
   double *Cx;
-  double *Br;             /* n2, NULL without input */
-  double **cr0, **cr1;    /* per output, n2 */
-  double *dr;             /* per output: direct term */
+  double *Br;          /* n2, NULL without input */
+  double **cr0, **cr1; /* per output, n2 */
+  double *dr;          /* per output: direct term */
 } reduced;
 
 static void reduced_free(reduced *R, int nout) {
@@ -271,7 +276,8 @@ static int reduce(const lin_sys *L, reduced *R, char **msg) {
     }
     sym = klu_analyze(m, Mp, Mi, &kc);
     if (sym) num = klu_factor(Mp, Mi, Mx, sym, &kc);
-    if (num && (kc.status != KLU_OK || !klu_rcond(sym, num, &kc) || !(kc.rcond > 1e-13))) klu_free_numeric(&num, &kc);
+    if (num && (kc.status != KLU_OK || !klu_rcond(sym, num, &kc) || !(kc.rcond > 1e-13)))
+      klu_free_numeric(&num, &kc);
     if (!num) {
       /* numerically singular: keep everything in the dense pencil */
       if (sym) klu_free_symbolic(&sym, &kc);
@@ -295,8 +301,10 @@ static int reduce(const lin_sys *L, reduced *R, char **msg) {
   size_t nn2 = (size_t)n2 * (size_t)n2;
   if (n2 > 0 && nn2 > (size_t)1 << 28) {
     strbuf b = {0};
-    sb_printf(&b, "the pencil has %d unknowns after eliminating the algebraic ones: too many for the dense "
-              "eigenvalue problem (the limit is 16384)", n2);
+    sb_printf(&b,
+              "the pencil has %d unknowns after eliminating the algebraic ones: too many for the dense "
+              "eigenvalue problem (the limit is 16384)",
+              n2);
     *msg = sb_take(&b);
     if (num) klu_free_numeric(&num, &kc);
     if (sym) klu_free_symbolic(&sym, &kc);
@@ -438,6 +446,19 @@ static int zeros_ss(int n, const double *A0, const double *b0, const double *c0,
   memcpy(A, A0, sizeof(double) * nn);
   memcpy(b, b0, sizeof(double) * (size_t)n);
   memcpy(c, c0, sizeof(double) * (size_t)n);
+  /* diagonal balancing D^-1 A D, D^-1 b, c D: the zeros stay, badly scaled models behave */
+  {
+    int ilo, ihi;
+    double *sc = xmalloc(sizeof(double) * (size_t)(n + 1));
+    if (LAPACKE_dgebal(LAPACK_COL_MAJOR, 'S', n, A, n, &ilo, &ihi, sc) == 0)
+      for (int i = 0; i < n; i++) {
+        b[i] /= sc[i];
+        c[i] *= sc[i];
+      }
+    else
+      memcpy(A, A0, sizeof(double) * nn);
+    free(sc);
+  }
   int result;
   if (fabs(d) > dtol) {
     for (int j = 0; j < n; j++)
@@ -498,7 +519,8 @@ static int zeros_ss(int n, const double *A0, const double *b0, const double *c0,
       int k = m - 1;
       double *M = xmalloc(sizeof(double) * ((size_t)k * k + 1));
       for (int j = 0; j < k; j++)
-        for (int i = 0; i < k; i++) M[(size_t)j * k + i] = A[(size_t)(j + 1) * m + (i + 1)] - b[i + 1] * A[(size_t)(j + 1) * m] / b[0];
+        for (int i = 0; i < k; i++)
+          M[(size_t)j * k + i] = A[(size_t)(j + 1) * m + (i + 1)] - b[i + 1] * A[(size_t)(j + 1) * m] / b[0];
       result = std_eig(k, M, z) ? -1 : k;
       free(M);
       break;
@@ -520,7 +542,8 @@ out:
   return result;
 }
 
-/* ---- poles, zeros, gain --------------------------------------------------------------------------------- */
+/* ---- poles, zeros, gain ---------------------------------------------------------------------------------
+ */
 
 /* Removes zero/pole pairs with |p - z| <= 1e-8 max(1, |p|): each zero takes the nearest pole left. */
 static void cancel_pairs(lin_tf *tf, const cplx *poles, int np) {
@@ -730,7 +753,8 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
     memcpy(A, R.Gr, sizeof(double) * nn2);
     klu_solve(sym, num, n2, n2, A, &kc);
     for (size_t i = 0; i < nn2; i++) A[i] = -A[i];
-    double *b = NULL, **c = xcalloc((size_t)nout + 1, sizeof(double *)), *d = xcalloc((size_t)nout + 1, sizeof(double));
+    double *b = NULL, **c = xcalloc((size_t)nout + 1, sizeof(double *)),
+           *d = xcalloc((size_t)nout + 1, sizeof(double));
     if (nout) {
       b = xmalloc(sizeof(double) * (size_t)(n2 + 1));
       memcpy(b, R.Br, sizeof(double) * (size_t)n2);
@@ -750,7 +774,15 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
       for (int i = 0; i < n2; i++) d[o] += R.cr1[o][i] * b[i];
       zall[o] = xmalloc(sizeof(cplx) * (size_t)(n2 + 1));
     }
-    eig_job J = {.generalized = 0, .n2 = n2, .A = A, .b = b, .c = c, .d = d, .poles = P->poles, .z = zall, .nz = nzall};
+    eig_job J = {.generalized = 0,
+                 .n2 = n2,
+                 .A = A,
+                 .b = b,
+                 .c = c,
+                 .d = d,
+                 .poles = P->poles,
+                 .z = zall,
+                 .nz = nzall};
     run_tasks(nout + 1, n2, eig_task, &J);
     P->npoles = n2;
     if (J.poles_rc) {
@@ -769,15 +801,27 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
     free(A);
   } else {
     /* a singular reduced C: generalized eigenproblems on the pencil and the system matrices */
-    eig_job J = {.generalized = 1, .n2 = n2, .Gr = R.Gr, .Cp = R.Cp, .Ci = R.Ci, .Cx = R.Cx, .poles = P->poles,
-                 .z = zall, .nz = nzall, .Br = R.Br, .dr = R.dr, .cr0 = R.cr0, .cr1 = R.cr1};
+    eig_job J = {.generalized = 1,
+                 .n2 = n2,
+                 .Gr = R.Gr,
+                 .Cp = R.Cp,
+                 .Ci = R.Ci,
+                 .Cx = R.Cx,
+                 .poles = P->poles,
+                 .z = zall,
+                 .nz = nzall,
+                 .Br = R.Br,
+                 .dr = R.dr,
+                 .cr0 = R.cr0,
+                 .cr1 = R.cr1};
     for (int o = 0; o < nout; o++) zall[o] = xmalloc(sizeof(cplx) * (size_t)(n2 + 2));
     run_tasks(nout + 1, n2, eig_task, &J);
     if (J.poles_rc < 0) {
       *msg = xstrdup("LAPACK dggev failed on the pencil");
       rc = 2;
     } else if (J.poles_singular) {
-      *msg = xstrdup("the pencil G + sC is singular (det(G + sC) = 0 for every s): the system is not determined");
+      *msg = xstrdup(
+          "the pencil G + sC is singular (det(G + sC) = 0 for every s): the system is not determined");
       rc = 2;
     }
     P->npoles = J.poles_rc < 0 ? 0 : J.poles_rc;
@@ -814,12 +858,7 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
       if (cabs(P->poles[i]) > 0) mags[nm++] = cabs(P->poles[i]);
     double r = 1;
     if (nm) {
-      for (int i = 1; i < nm; i++) /* insertion sort is fine: the median once */
-        for (int k = i; k > 0 && mags[k - 1] > mags[k]; k--) {
-          double t = mags[k];
-          mags[k] = mags[k - 1];
-          mags[k - 1] = t;
-        }
+      qsort(mags, (size_t)nm, sizeof(double), dbl_cmp);
       r = mags[nm / 2];
     }
     free(mags);
@@ -827,8 +866,7 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
     static const double fr[NC] = {1, 1, 0.5, 2, 1.7, 0.6}, th[NC] = {1.1, 0.6, 1.3, 0.9, 1.4, 0.3};
     cplx sv[NC], *H = xcalloc((size_t)NC * (size_t)nout + 1, sizeof(cplx));
     for (int c = 0; c < NC; c++) sv[c] = r * fr[c] * cexp(th[c] * I);
-    int done = 0;
-    if (lin_eval(L, sv, NC, H, &done, msg)) rc = 2;
+    if (lin_eval(L, sv, NC, H, NULL, msg)) rc = 2;
     for (int o = 0; o < nout && !rc; o++) {
       lin_tf *tf = &P->tf[o];
       if (tf->zero) continue;
@@ -839,8 +877,10 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
         cplx h = H[(size_t)c * nout + o];
         if (h != 0) allzero = 0;
         double sc = INFINITY;
-        for (int i = 0; i < tf->nz; i++) sc = fmin(sc, cabs(sv[c] - tf->z[i]) / (cabs(sv[c]) + cabs(tf->z[i])));
-        for (int i = 0; i < tf->np; i++) sc = fmin(sc, cabs(sv[c] - tf->p[i]) / (cabs(sv[c]) + cabs(tf->p[i])));
+        for (int i = 0; i < tf->nz; i++)
+          sc = fmin(sc, cabs(sv[c] - tf->z[i]) / (cabs(sv[c]) + cabs(tf->z[i])));
+        for (int i = 0; i < tf->np; i++)
+          sc = fmin(sc, cabs(sv[c] - tf->p[i]) / (cabs(sv[c]) + cabs(tf->p[i])));
         if (h != 0 && sc > bscore) {
           bscore = sc;
           best = c;
@@ -854,6 +894,14 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
       cplx lk = clog(H[(size_t)best * nout + o]) - log_ratio(tf, sv[best]);
       double mag = exp(creal(lk));
       tf->K = cos(cimag(lk)) >= 0 ? mag : -mag;
+      /* the factored form against the direct solve at the other points */
+      tf->fit_err = isfinite(tf->K) ? 0 : INFINITY;
+      for (int c = 0; c < NC && isfinite(tf->K); c++) {
+        cplx h = H[(size_t)c * nout + o];
+        if (c == best || h == 0) continue;
+        double e = cabs(lin_tf_eval(tf, sv[c]) - h) / cabs(h);
+        tf->fit_err = isnan(e) ? INFINITY : fmax(tf->fit_err, e);
+      }
     }
     free(H);
   }
@@ -928,7 +976,8 @@ void lin_resp_build(const lin_tf *tf, int impulse, lin_resp *r) {
   for (int i = 0; i < nq; i++) par[i] = i;
   for (int i = 0; i < nq; i++)
     for (int j = i + 1; j < nq; j++)
-      if (cabs(q[i] - q[j]) <= 1e-6 * fmax(1, fmax(cabs(q[i]), cabs(q[j])))) par[find_root(par, i)] = find_root(par, j);
+      if (cabs(q[i] - q[j]) <= 1e-6 * fmax(1, fmax(cabs(q[i]), cabs(q[j]))))
+        par[find_root(par, i)] = find_root(par, j);
   int *cl = xmalloc(sizeof(int) * (size_t)(nq + 1)), ncl = 0;
   int *id = xmalloc(sizeof(int) * (size_t)(nq + 1));
   for (int i = 0; i < nq; i++) id[i] = -1;
@@ -966,8 +1015,10 @@ void lin_resp_build(const lin_tf *tf, int impulse, lin_resp *r) {
     free(S.a);
   }
   /* the direct part: deg num >= deg den */
-  if (tf->nz == nq) r->delta = tf->K;
-  else if (tf->nz > nq) r->improper = 1;
+  if (tf->nz == nq)
+    r->delta = tf->K;
+  else if (tf->nz > nq)
+    r->improper = 1;
   free(q);
   free(par);
   free(cl);
@@ -988,8 +1039,10 @@ double lin_resp_eval(const lin_resp *r, double t) {
     const lin_term *T = &r->t[i];
     double f = 1;
     for (int k = 1; k <= T->k; k++) f *= t / k;
-    if (T->conj) y += 2 * f * creal(T->r * cexp(T->p * t));
-    else y += f * creal(T->r) * exp(creal(T->p) * t);
+    if (T->conj)
+      y += 2 * f * creal(T->r * cexp(T->p * t));
+    else
+      y += f * creal(T->r) * exp(creal(T->p) * t);
   }
   return y;
 }
@@ -1011,12 +1064,16 @@ void lin_resp_print(const lin_resp *r, strbuf *sb) {
       break;
     }
     shown++;
-    if (!first) sb_puts(sb, A < 0 ? " - " : " + ");
-    else if (A < 0) sb_puts(sb, "-");
+    if (!first)
+      sb_puts(sb, A < 0 ? " - " : " + ");
+    else if (A < 0)
+      sb_puts(sb, "-");
     first = 0;
     sb_printf(sb, "%.10g", fabs(A));
-    if (T->k == 1) sb_puts(sb, "*t");
-    else if (T->k > 1) sb_printf(sb, "*t^%d", T->k);
+    if (T->k == 1)
+      sb_puts(sb, "*t");
+    else if (T->k > 1)
+      sb_printf(sb, "*t^%d", T->k);
     if (creal(T->p) != 0) sb_printf(sb, "*exp(%.10g*t)", creal(T->p));
     if (T->conj) {
       double phi = carg(T->r);

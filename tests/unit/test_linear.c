@@ -11,7 +11,7 @@
  *     LAPACK's dgeev, independently of the formulation (plus the integrator's pole 0);
  *   - the pieces: the frequency grid, the default INPUT, the missing-INPUT error, the pz.txt file,
  *     cancellation of an unobservable mode, phase unwrapping, repeated poles in TRA, lin_gen_eig's
- *     infinite eigenvalues.
+ *     infinite eigenvalues, linearisation of a nonlinear model at its operating point.
  *
  * Run from the repository root: the course cases are read from "tests/cases".
  */
@@ -82,8 +82,9 @@ static int setup(fix *x, int k, lin_sys *L) {
 /* ---- AC = FRE on the course cases -------------------------------------------------------------- */
 
 static const char *const linear_cases[] = {
-    "m7_1_translational", "m7_2_rotational", "m7_3_lrc_circuit",      "m7_4_seismograph", "m7_5_two_tanks",
-    "m7_6_multivariable", "m7_7_rotary_to_linear", "m7_8_gear_train", "t6_3_extended_nodal",
+    "m7_1_translational",    "m7_2_rotational", "m7_3_lrc_circuit",
+    "m7_4_seismograph",      "m7_5_two_tanks",  "m7_6_multivariable",
+    "m7_7_rotary_to_linear", "m7_8_gear_train", "t6_3_extended_nodal",
 };
 
 static void test_ac_equals_fre(void) {
@@ -114,8 +115,9 @@ static void test_ac_equals_fre(void) {
       cplx *sv = malloc(sizeof(cplx) * (size_t)nf), *H = calloc((size_t)nf * (size_t)L.nout, sizeof(cplx));
       for (int i = 0; i < nf; i++) sv[i] = 2 * PI * f[i] * I;
       char *msg = NULL;
-      int done = 0;
-      CHECK(lin_eval(&L, sv, nf, H, &done, &msg) == 0 && done == nf);
+      lin_eval_info info;
+      CHECK(lin_eval(&L, sv, nf, H, &info, &msg) == 0 && info.ndone == nf);
+      CHECK(info.factors >= 1 && info.factors + info.refactors >= nf);
       lin_pz P;
       CHECK(lin_pz_compute(&L, &P, &msg) == 0);
       double worst = 0;
@@ -125,8 +127,10 @@ static void test_ac_equals_fre(void) {
           double rel = cabs(ac - fre) / cabs(ac);
           if (rel > worst) worst = rel;
         }
-      if (!(worst <= 1e-9)) fprintf(stderr, "%s section %d: AC and FRE differ by %.3g relative\n", path, k + 1, worst);
+      if (!(worst <= 1e-9))
+        fprintf(stderr, "%s section %d: AC and FRE differ by %.3g relative\n", path, k + 1, worst);
       CHECK(worst <= 1e-9);
+      for (int j = 0; j < P.ntf; j++) CHECK(P.tf[j].fit_err <= 1e-9); /* no warning on these */
       lin_pz_free(&P);
       free(msg);
       free(f);
@@ -173,7 +177,8 @@ static void tra_vs_tr(const char *name, const char *text, double reltol) {
       worst = fmax(worst, fabs(lin_resp_eval(&R, tt) - y));
     }
     if (!(worst <= reltol * peak))
-      fprintf(stderr, "%s: TRA and TR of %s differ by %.3g (peak %.3g)\n", name, tra->outputs.v[j].text, worst, peak);
+      fprintf(stderr, "%s: TRA and TR of %s differ by %.3g (peak %.3g)\n", name, tra->outputs.v[j].text,
+              worst, peak);
     CHECK(peak > 0);
     CHECK(worst <= reltol * peak);
     lin_resp_free(&R);
@@ -196,15 +201,17 @@ static void tra_vs_tr(const char *name, const char *text, double reltol) {
 }
 
 static void test_tra_equals_tr(void) {
-  tra_vs_tr("mass-spring-damper",
-            "*: m7_1 with a unit source value\n*SYSTEM;\nm = 2; b = 4; k = 50;\n"
-            "force > J A = 1;\nmass > C A = m;\ndamper > G A = b;\nspring > L A = 1/k;\nBI > @Int A,y;\n"
-            "*TR; TR 0 5; PRINT(200) y, A, I.spring;\n*TRA; INPUT force; OUTPUT y, A, I.spring; TRA 0 5 20;\n",
-            2e-5);
-  tra_vs_tr("L-R-C",
-            "*: m7_3\n*SYSTEM;\nei > E n1 = 1;\ncoil > L n1-n2 = 0.1;\nres > R n2-n3 = 10;\ncond > C n3 = 1m;\n"
-            "*TR; TR 0 0.15; PRINT(150) n3, I.coil, n2;\n*TRA; INPUT ei; OUTPUT n3, I.coil, n2; TRA 0 0.15 30;\n",
-            2e-5);
+  tra_vs_tr(
+      "mass-spring-damper",
+      "*: m7_1 with a unit source value\n*SYSTEM;\nm = 2; b = 4; k = 50;\n"
+      "force > J A = 1;\nmass > C A = m;\ndamper > G A = b;\nspring > L A = 1/k;\nBI > @Int A,y;\n"
+      "*TR; TR 0 5; PRINT(200) y, A, I.spring;\n*TRA; INPUT force; OUTPUT y, A, I.spring; TRA 0 5 20;\n",
+      2e-5);
+  tra_vs_tr(
+      "L-R-C",
+      "*: m7_3\n*SYSTEM;\nei > E n1 = 1;\ncoil > L n1-n2 = 0.1;\nres > R n2-n3 = 10;\ncond > C n3 = 1m;\n"
+      "*TR; TR 0 0.15; PRINT(150) n3, I.coil, n2;\n*TRA; INPUT ei; OUTPUT n3, I.coil, n2; TRA 0 0.15 30;\n",
+      2e-5);
   tra_vs_tr("table 6.3",
             "*: t6_3\n*SYSTEM;\nsrc > J M = 1;\ncap > C M = 1;\nind > L M-N = 0.5;\ncon > G N = 2;\n"
             "*TR; TR 0 10; PRINT(100) M, N, I.ind;\n*TRA; INPUT src; OUTPUT M, N, I.ind; TRA 0 10 20;\n",
@@ -221,8 +228,10 @@ static char *chain_text(int n) {
   for (int i = 1; i <= n; i++) {
     snprintf(node, sizeof node, "A%d", i);
     sb_printf(&b, "m%d > C %s = m;\n", i, node);
-    if (i == 1) sb_printf(&b, "k%d > L %s = 1/k;\nb%d > G %s = b;\n", i, node, i, node);
-    else sb_printf(&b, "k%d > L %s-%s = 1/k;\nb%d > G %s-%s = b;\n", i, node, prev, i, node, prev);
+    if (i == 1)
+      sb_printf(&b, "k%d > L %s = 1/k;\nb%d > G %s = b;\n", i, node, i, node);
+    else
+      sb_printf(&b, "k%d > L %s-%s = 1/k;\nb%d > G %s-%s = b;\n", i, node, prev, i, node, prev);
     snprintf(pbuf, sizeof pbuf, "%s", node);
     prev = pbuf;
   }
@@ -342,11 +351,13 @@ static void test_grid(void) {
 
 static void test_default_input(void) {
   fix x;
-  CHECK(fix_text(&x, "*: two sources\n*SYSTEM;\nsa > J A = 1;\nsb > E B = 2*time;\nc1 > C A = 1;\ng1 > G A-B = 1;\n"
-                     "se > J B = I.sb;\n*AC; OUTPUT A; AC 1 10;\n"));
+  CHECK(
+      fix_text(&x,
+               "*: two sources\n*SYSTEM;\nsa > J A = 1;\nsb > E B = 2*time;\nc1 > C A = 1;\ng1 > G A-B = 1;\n"
+               "se > J B = I.sb;\n*AC; OUTPUT A; AC 1 10;\n"));
   if (x.m) {
     CHECK(lin_source_independent(x.m, 0));
-    CHECK(lin_source_independent(x.m, 1)); /* time is allowed */
+    CHECK(lin_source_independent(x.m, 1));  /* time is allowed */
     CHECK(!lin_source_independent(x.m, 4)); /* controlled by I.b */
     CHECK(lin_default_input(x.m, &x.m->sections.v[0]) == -2);
     /* the section cannot run: a model error, exit status 1 */
@@ -364,7 +375,8 @@ static void test_default_input(void) {
     results_free(&res);
   }
   fix_free(&x);
-  CHECK(fix_text(&x, "*: one source\n*SYSTEM;\nsa > J A = 1;\nc1 > C A = 1;\ng1 > G A = 1;\n*AC; OUTPUT A; AC 1 10;\n"));
+  CHECK(fix_text(
+      &x, "*: one source\n*SYSTEM;\nsa > J A = 1;\nc1 > C A = 1;\ng1 > G A = 1;\n*AC; OUTPUT A; AC 1 10;\n"));
   if (x.m) CHECK(lin_default_input(x.m, &x.m->sections.v[0]) == 0);
   fix_free(&x);
 }
@@ -423,7 +435,8 @@ static void test_sections_m71(void) {
       /* y(t) = -(1/k)[1 - exp(-t)(cos wd t + sin(wd t)/wd)] */
       double wd = sqrt(24), tt = tra->data.v[2 * 8];
       CHECK_NEAR(tt, 2, 1e-15, 0);
-      CHECK_NEAR(tra->data.v[2 * 8 + 1], -(1 - exp(-tt) * (cos(wd * tt) + sin(wd * tt) / wd)) / 50, 1e-15, 1e-12);
+      CHECK_NEAR(tra->data.v[2 * 8 + 1], -(1 - exp(-tt) * (cos(wd * tt) + sin(wd * tt) / wd)) / 50, 1e-15,
+                 1e-12);
     }
   }
   char path[128];
@@ -475,7 +488,8 @@ static void test_unwrap(void) {
     const mp_table *t = res.tables.v[0];
     int nr = table_rows(t), ok = 1;
     double first = t->data.v[3], last = t->data.v[(size_t)(nr - 1) * 4 + 3];
-    for (int i = 1; i < nr; i++) ok &= fabs(t->data.v[(size_t)i * 4 + 3] - t->data.v[(size_t)(i - 1) * 4 + 3]) < 180;
+    for (int i = 1; i < nr; i++)
+      ok &= fabs(t->data.v[(size_t)i * 4 + 3] - t->data.v[(size_t)(i - 1) * 4 + 3]) < 180;
     CHECK(ok);
     CHECK(first > -180 && first <= 180);
     /* three lightly damped modes below 10 Hz: the phase falls by more than a full turn */
@@ -490,9 +504,10 @@ static void test_cancel_and_repeated(void) {
   /* two identical first-order systems in parallel driven by one source: the output sees only
    * their sum, so H = 2/(s + 1) has one pole of the two at -1 */
   fix x;
-  CHECK(fix_text(&x, "*: two tanks\n*SYSTEM;\nsrc > E U = 1;\nr1 > G U-P = 1;\nc1 > C P = 1;\n"
-                     "r2 > G U-Q = 1;\nc2 > C Q = 1;\nY = P + Q;\n*PZ; INPUT src; OUTPUT Y; PZ;\n"
-                     "*TRA; INPUT src; OUTPUT P; TRA 0 5 10;\n"));
+  CHECK(fix_text(&x,
+                 "*: two tanks\n*SYSTEM;\nsrc > E U = 1;\nr1 > G U-P = 1;\nc1 > C P = 1;\n"
+                 "r2 > G U-Q = 1;\nc2 > C Q = 1;\nY = P + Q;\n*PZ; INPUT src; OUTPUT Y; PZ;\n"
+                 "*TRA; INPUT src; OUTPUT P; TRA 0 5 10;\n"));
   if (x.s) {
     lin_sys L;
     CHECK(setup(&x, 0, &L) == 0);
@@ -515,8 +530,9 @@ static void test_cancel_and_repeated(void) {
   }
   fix_free(&x);
   /* two first-order lags in series: (1/(s+1))^2, step response 1 - (1 + t) e^-t */
-  CHECK(fix_text(&x, "*: two lags\n*SYSTEM;\nsrc > E U = 1;\nr1 > G U-P = 1;\nc1 > C P = 1;\n"
-                     "j > J Q = -V.P;\nr2 > G Q = 1;\nc2 > C Q = 1;\n*TRA; INPUT src; OUTPUT Q; TRA 0 5 10;\n"));
+  CHECK(fix_text(&x,
+                 "*: two lags\n*SYSTEM;\nsrc > E U = 1;\nr1 > G U-P = 1;\nc1 > C P = 1;\n"
+                 "j > J Q = -V.P;\nr2 > G Q = 1;\nc2 > C Q = 1;\n*TRA; INPUT src; OUTPUT Q; TRA 0 5 10;\n"));
   if (x.s) {
     lin_sys L;
     CHECK(setup(&x, 0, &L) == 0);
@@ -528,7 +544,8 @@ static void test_cancel_and_repeated(void) {
       lin_resp R;
       lin_resp_build(&P.tf[0], 0, &R);
       double worst = 0;
-      for (double t = 0; t <= 5; t += 0.25) worst = fmax(worst, fabs(lin_resp_eval(&R, t) - (1 - (1 + t) * exp(-t))));
+      for (double t = 0; t <= 5; t += 0.25)
+        worst = fmax(worst, fabs(lin_resp_eval(&R, t) - (1 - (1 + t) * exp(-t))));
       CHECK(worst < 1e-9);
       strbuf sb = {0};
       lin_resp_print(&R, &sb);
@@ -566,6 +583,59 @@ static void test_gen_eig(void) {
   CHECK(sing);
 }
 
+/* A nonlinear conductance I = (1 + V^2) V fed by 2: the operating point V = 1, dI/dV = 4. PZ without
+ * INPUT gives the poles only, even with one independent source. */
+static void test_nonlinear(void) {
+  fix x;
+  CHECK(fix_text(&x,
+                 "*: nonlinear conductance\n*SYSTEM;\nsrc > J A = -2;\ng1 > G A = 1 + V.A^2;\nc1 > C A = 1;\n"
+                 "*PZ; OUTPUT A; PZ;\n*AC; OUTPUT A; AC 1 10 2;\n"));
+  if (!x.m) {
+    fix_free(&x);
+    return;
+  }
+  CHECK(!x.s->linear);
+  mp_results res;
+  memset(&res, 0, sizeof res);
+  res.stem = xstrdup("t");
+  run_input in = {.ast = x.f, .eopts = &x.o, .model = x.m, .quiet = 1};
+  int status = 0;
+  FILE *out = tmpfile();
+  lin_section(&in, &x.d, &res, 0, out, &status);
+  lin_section(&in, &x.d, &res, 1, out, &status);
+  CHECK(status == 0);
+  rewind(out);
+  char buf[4096];
+  size_t nb = fread(buf, 1, sizeof buf - 1, out);
+  buf[nb] = 0;
+  fclose(out);
+  CHECK(strstr(buf, "no INPUT: poles only") != NULL);
+  CHECK(strstr(buf, "transfer function") == NULL);
+  CHECK(res.tables.n == 1);
+  if (res.tables.n == 1 && table_rows(res.tables.v[0]) == 2) {
+    const double *row = res.tables.v[0]->data.v;
+    for (int i = 0; i < 2; i++) {
+      cplx sv = 2 * PI * row[4 * i] * I, h = -1 / (sv + 4);
+      CHECK_NEAR(row[4 * i + 1], cabs(h), 0, 1e-9);
+      CHECK_NEAR(row[4 * i + 3], carg(h) * 180 / PI, 1e-7, 0);
+    }
+  }
+  results_free(&res);
+  lin_sys L;
+  CHECK(setup(&x, 1, &L) == 0);
+  lin_pz P;
+  char *msg = NULL;
+  CHECK(lin_pz_compute(&L, &P, &msg) == 0);
+  CHECK(P.npoles == 1);
+  if (P.npoles == 1) CHECK_NEAR(creal(P.poles[0]), -4, 1e-9, 0);
+  CHECK(P.ntf == 1);
+  if (P.ntf == 1) CHECK_NEAR(P.tf[0].K, -1, 0, 1e-9);
+  lin_pz_free(&P);
+  lin_free(&L);
+  free(msg);
+  fix_free(&x);
+}
+
 int main(void) {
   test_grid();
   test_gen_eig();
@@ -576,5 +646,6 @@ int main(void) {
   test_sections_m71();
   test_unwrap();
   test_cancel_and_repeated();
+  test_nonlinear();
   return test_summary("test_linear");
 }
