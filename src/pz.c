@@ -26,6 +26,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "lapack.h"
 #include "linear.h"
 
 #define PI 3.14159265358979323846
@@ -662,9 +663,7 @@ static void eig_task(void *ctx, int task) {
   free(RB);
 }
 
-/* OpenBLAS (linked by the Makefile) */
-void openblas_set_num_threads(int n);
-int openblas_get_num_threads(void);
+/* OpenBLAS threads (loaded with LAPACK by lapack.c) */
 
 typedef struct task_pool {
   pthread_mutex_t lock;
@@ -786,12 +785,12 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
     run_tasks(nout + 1, n2, eig_task, &J);
     P->npoles = n2;
     if (J.poles_rc) {
-      *msg = xstrdup("LAPACK dgeev failed on the state matrix");
+      *msg = xstrdup(lapack_error() ? lapack_error() : "LAPACK dgeev failed on the state matrix");
       rc = 2;
     }
     for (int o = 0; o < nout && !rc; o++)
       if (nzall[o] == -1) {
-        *msg = xstrdup("LAPACK dgeev failed on the zeros' matrix");
+        *msg = xstrdup(lapack_error() ? lapack_error() : "LAPACK dgeev failed on the zeros' matrix");
         rc = 2;
       }
     for (int o = 0; o < nout; o++) free(c[o]);
@@ -817,7 +816,7 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
     for (int o = 0; o < nout; o++) zall[o] = xmalloc(sizeof(cplx) * (size_t)(n2 + 2));
     run_tasks(nout + 1, n2, eig_task, &J);
     if (J.poles_rc < 0) {
-      *msg = xstrdup("LAPACK dggev failed on the pencil");
+      *msg = xstrdup(lapack_error() ? lapack_error() : "LAPACK dggev failed on the pencil");
       rc = 2;
     } else if (J.poles_singular) {
       *msg = xstrdup(
@@ -827,7 +826,7 @@ int lin_pz_compute(const lin_sys *L, lin_pz *P, char **msg) {
     P->npoles = J.poles_rc < 0 ? 0 : J.poles_rc;
     for (int o = 0; o < nout && !rc; o++)
       if (nzall[o] == -1) {
-        *msg = xstrdup("LAPACK dggev failed on the system matrix");
+        *msg = xstrdup(lapack_error() ? lapack_error() : "LAPACK dggev failed on the system matrix");
         rc = 2;
       }
   }
