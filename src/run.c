@@ -3,8 +3,7 @@
  *
  * A sweep (SWEEP, DC p = a, b, n) re-elaborates the model once per value with the parameter
  * overridden, so every parameter defined from it follows; the nominal model serves the other
- * sections. Sections and statements that later releases implement (AC, PZ, TRA, FRE, FOURIER)
- * are reported as not supported yet and make the exit status 2; everything else still runs.
+ * sections. The *TR sections run here; *AC, *PZ, *TRA and *FRE in linear.c.
  */
 #include <errno.h>
 #include <math.h>
@@ -223,13 +222,6 @@ static void run_dc_sweep(runner *R, int k) {
   arena_free(&a);
 }
 
-static void not_yet(runner *R, const m_section *sec, const char *what) {
-  mp_loc l = sec->loc;
-  diag_warning(R->d, l, "%s is not supported yet (it comes with the frequency-domain and event releases); "
-               "the other analyses still run", what);
-  if (R->status < 2) R->status = 2;
-}
-
 static void run_tr_section(runner *R, int k) {
   const mp_model *nom = R->in->model;
   const m_section *sec = &nom->sections.v[k];
@@ -324,12 +316,7 @@ int run_model(const run_input *in, mp_diags *d, FILE *out) {
       case SEC_AC:
       case SEC_PZ:
       case SEC_TRA:
-      case SEC_FRE: {
-        void lin_section(const run_input *, mp_diags *, mp_results *, int, FILE *, int *); /* linear.h */
-        lin_section(in, d, &res, k, out, &R.status);
-        (void)not_yet; /* every section kind runs now: not_yet() can go */
-        break;
-      }
+      case SEC_FRE: lin_section(in, d, &res, k, out, &R.status); break;
     }
     for (int i = before; i < res.tables.n; i++) {
       mp_table *t = res.tables.v[i];
