@@ -12,6 +12,7 @@
 #include <sys/stat.h>
 
 #include "analysis.h"
+#include "linear.h"
 #include "plot.h"
 #include "run.h"
 
