@@ -45,43 +45,6 @@ static void dcsys_free(dcsys *D) {
   free(D->x0);
 }
 
-/* Maximum matching of rows to columns over the static pattern (augmenting paths, iterative). */
-static void static_matching(int n, const int *rp, const int *ci, int *col_of, int *row_of) {
-  int *stack = xmalloc(sizeof(int) * (size_t)(n + 1)), *pos = xmalloc(sizeof(int) * (size_t)(n + 1));
-  int *seen = xcalloc((size_t)n + 1, sizeof(int)), *via = xmalloc(sizeof(int) * (size_t)(n + 1));
-  for (int r0 = 0; r0 < n; r0++) {
-    if (col_of[r0] >= 0 || col_of[r0] == -2) continue;
-    int sp = 0, found = -1;
-    stack[0] = r0;
-    pos[0] = rp[r0];
-    while (sp >= 0) {
-      int r = stack[sp];
-      if (pos[sp] >= rp[r + 1]) {
-        sp--;
-        continue;
-      }
-      int c = ci[pos[sp]++];
-      if (seen[c] == r0 + 1 || row_of[c] == -2) continue;
-      seen[c] = r0 + 1;
-      via[sp] = c;
-      if (row_of[c] < 0) {
-        found = sp;
-        break;
-      }
-      stack[++sp] = row_of[c];
-      pos[sp] = rp[row_of[c]];
-    }
-    for (int k = found; k >= 0; k--) {
-      row_of[via[k]] = stack[k];
-      col_of[stack[k]] = via[k];
-    }
-  }
-  free(stack);
-  free(pos);
-  free(seen);
-  free(via);
-}
-
 typedef struct { int col, row, pin, k; } sent_t;
 static int sent_cmp(const void *a, const void *b) {
   const sent_t *x = a, *y = b;
@@ -124,7 +87,7 @@ static void dcsys_build(dcsys *D, mp_system *s, mp_diags *d, int quiet) {
     col_of[i] = -2; /* taken out of the matching */
     row_of[out] = -2;
   }
-  static_matching(n, rp, ci, col_of, row_of);
+  form_matching(n, n, rp, ci, col_of, row_of, 1);
   /* pair the rows and columns left over */
   int c = 0, nund = 0;
   strbuf und = {0};

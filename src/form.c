@@ -378,40 +378,43 @@ static int check_block_loops(builder *B) {
   return ok;
 }
 
-/* Maximum bipartite matching of equations (rows) to unknowns (columns) over a pattern given
- * as row lists. Returns the number matched; row_of[col], col_of[row] (-1 unmatched). */
-static int match(int n, const int *rowptr, const int *cols, int *col_of, int *row_of) {
-  for (int i = 0; i < n; i++) col_of[i] = row_of[i] = -1;
+int form_matching(int nr, int nc, const int *rowptr, const int *cols, int *col_of, int *row_of, int preset) {
+  if (!preset) {
+    for (int i = 0; i < nr; i++) col_of[i] = -1;
+    for (int j = 0; j < nc; j++) row_of[j] = -1;
+  }
   int matched = 0;
-  /* cheap pass */
-  for (int r = 0; r < n; r++)
+  /* a cheap first pass, then augmenting paths (depth first, with an explicit stack) */
+  for (int r = 0; r < nr; r++) {
+    if (col_of[r] != -1) continue;
     for (int k = rowptr[r]; k < rowptr[r + 1]; k++)
-      if (row_of[cols[k]] < 0) {
+      if (row_of[cols[k]] == -1) {
         row_of[cols[k]] = r;
         col_of[r] = cols[k];
         matched++;
         break;
       }
-  int *stack = xmalloc(sizeof(int) * (size_t)n), *pos = xmalloc(sizeof(int) * (size_t)n);
-  int *visited = xcalloc((size_t)n, sizeof(int)), *parent_col = xmalloc(sizeof(int) * (size_t)n);
+  }
+  int *stack = xmalloc(sizeof(int) * (size_t)(nr + 1)), *pos = xmalloc(sizeof(int) * (size_t)(nr + 1));
+  int *via = xmalloc(sizeof(int) * (size_t)(nr + 1)), *seen = xcalloc((size_t)nc + 1, sizeof(int));
   int stamp = 0;
-  for (int r0 = 0; r0 < n; r0++) {
-    if (col_of[r0] >= 0) continue;
+  for (int r0 = 0; r0 < nr; r0++) {
+    if (col_of[r0] != -1) continue;
     stamp++;
     int sp = 0, found = -1;
     stack[0] = r0;
     pos[0] = rowptr[r0];
-    while (sp >= 0 && found < 0) {
+    while (sp >= 0) {
       int r = stack[sp];
       if (pos[sp] >= rowptr[r + 1]) {
         sp--;
         continue;
       }
       int c = cols[pos[sp]++];
-      if (visited[c] == stamp) continue;
-      visited[c] = stamp;
-      parent_col[sp] = c;
-      if (row_of[c] < 0) {
+      if (seen[c] == stamp || row_of[c] == -2) continue;
+      seen[c] = stamp;
+      via[sp] = c;
+      if (row_of[c] == -1) {
         found = sp;
         break;
       }
@@ -420,16 +423,15 @@ static int match(int n, const int *rowptr, const int *cols, int *col_of, int *ro
     }
     if (found < 0) continue;
     for (int k = found; k >= 0; k--) {
-      int r = stack[k], c = parent_col[k];
-      row_of[c] = r;
-      col_of[r] = c;
+      row_of[via[k]] = stack[k];
+      col_of[stack[k]] = via[k];
     }
     matched++;
   }
   free(stack);
   free(pos);
-  free(visited);
-  free(parent_col);
+  free(via);
+  free(seen);
   return matched;
 }
 
@@ -721,7 +723,7 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
     for (int i = 0; i < n; i++) fill[i] = rowptr[i];
     for (int k = 0; k < parts.n; k++) cols[fill[parts.v[k].row]++] = parts.v[k].col;
     int *col_of = xmalloc(sizeof(int) * (size_t)(n ? n : 1)), *row_of = xmalloc(sizeof(int) * (size_t)(n ? n : 1));
-    int matched = match(n, rowptr, cols, col_of, row_of);
+    int matched = form_matching(n, n, rowptr, cols, col_of, row_of, 0);
     if (matched < n) {
       strbuf eqs = {0}, unk = {0};
       int shown = 0, first = -1;

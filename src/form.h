@@ -96,6 +96,12 @@ int form_input_vector(const mp_system *s, int elem, double *B);
  * Newton's method that does not begin from a meaningless zero. */
 void form_prime_defs(mp_system *s, double t, double *x);
 
+/* Maximum matching of nr rows to nc columns over row lists (rowptr, cols): col_of[r], row_of[c]
+ * get the partners, -1 when unmatched. With preset, the arrays come filled: rows with
+ * col_of[r] != -1 are left alone and columns with row_of[c] == -2 are never used. Returns the
+ * number of pairs this call made. */
+int form_matching(int nr, int nc, const int *rowptr, const int *cols, int *col_of, int *row_of, int preset);
+
 /* Names for messages: "node Ay", "element 'DRIVER' (E)", ... */
 void form_eq_name(const mp_system *s, int eq, strbuf *sb);
 

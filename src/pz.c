@@ -138,59 +138,6 @@ static void reduced_free(reduced *R, int nout) {
   free(R->dr);
 }
 
-/* Maximum matching of rows to columns over row lists (augmenting paths, iterative). */
-static int max_match(int nr, int nc, const int *rowptr, const int *cols, int *col_of, int *row_of) {
-  for (int i = 0; i < nr; i++) col_of[i] = -1;
-  for (int j = 0; j < nc; j++) row_of[j] = -1;
-  int matched = 0;
-  for (int r = 0; r < nr; r++)
-    for (int k = rowptr[r]; k < rowptr[r + 1]; k++)
-      if (row_of[cols[k]] < 0) {
-        row_of[cols[k]] = r;
-        col_of[r] = cols[k];
-        matched++;
-        break;
-      }
-  int *stack = xmalloc(sizeof(int) * (size_t)(nr + 1)), *pos = xmalloc(sizeof(int) * (size_t)(nr + 1));
-  int *via = xmalloc(sizeof(int) * (size_t)(nr + 1)), *seen = xcalloc((size_t)nc + 1, sizeof(int));
-  int stamp = 0;
-  for (int r0 = 0; r0 < nr; r0++) {
-    if (col_of[r0] >= 0) continue;
-    stamp++;
-    int sp = 0, found = -1;
-    stack[0] = r0;
-    pos[0] = rowptr[r0];
-    while (sp >= 0) {
-      int r = stack[sp];
-      if (pos[sp] >= rowptr[r + 1]) {
-        sp--;
-        continue;
-      }
-      int c = cols[pos[sp]++];
-      if (seen[c] == stamp) continue;
-      seen[c] = stamp;
-      via[sp] = c;
-      if (row_of[c] < 0) {
-        found = sp;
-        break;
-      }
-      stack[++sp] = row_of[c];
-      pos[sp] = rowptr[row_of[c]];
-    }
-    if (found < 0) continue;
-    for (int k = found; k >= 0; k--) {
-      row_of[via[k]] = stack[k];
-      col_of[stack[k]] = via[k];
-    }
-    matched++;
-  }
-  free(stack);
-  free(pos);
-  free(via);
-  free(seen);
-  return matched;
-}
-
 static int reduce(const lin_sys *L, reduced *R, char **msg) {
   memset(R, 0, sizeof *R);
   int n = L->n, nout = L->nout;
@@ -222,7 +169,7 @@ static int reduce(const lin_sys *L, reduced *R, char **msg) {
       for (int p = Ap[j]; p < Ap[j + 1]; p++)
         if (G[p] != 0 && rloc[Ai[p]] >= 0) cols[fill[rloc[Ai[p]]]++] = cloc[j];
   int *col_of = xmalloc(sizeof(int) * (size_t)(nra + 1)), *row_of = xmalloc(sizeof(int) * (size_t)(nca + 1));
-  int m = nra && nca ? max_match(nra, nca, rp, cols, col_of, row_of) : 0;
+  int m = nra && nca ? form_matching(nra, nca, rp, cols, col_of, row_of, 0) : 0;
   free(rp);
   free(cols);
   free(fill);
