@@ -185,14 +185,19 @@ static entity *lookup_local(scope *S, const char *name) {
   return i < 0 ? NULL : &S->ents.v[i];
 }
 
-static const char *where(const mp_loc *l) {
-  static char buf[64];
+/* "line N" for messages, in the caller's buffer. */
+typedef struct where_buf {
+  char s[32];
+} where_buf;
+
+static const char *where_at(const mp_loc *l, where_buf *b) {
   if (l->line > 0)
-    snprintf(buf, sizeof buf, "line %d", l->line);
+    snprintf(b->s, sizeof b->s, "line %d", l->line);
   else
-    snprintf(buf, sizeof buf, "the command line");
-  return buf;
+    snprintf(b->s, sizeof b->s, "the command line");
+  return b->s;
 }
+#define where(l) where_at((l), &(where_buf){{0}})
 
 /* Declares name in S; on a clash reports both places and returns -1. */
 static int declare(elab *E, scope *S, const char *name, ent_kind k, int index, mp_loc loc) {
