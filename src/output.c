@@ -168,15 +168,6 @@ static int text_width(const char *s) {
   return w;
 }
 
-static char *path_join(const char *dir, const char *name) {
-  if (!dir || !*dir) return xstrdup(name);
-  strbuf b = {0};
-  sb_puts(&b, dir);
-  if (dir[strlen(dir) - 1] != '/') sb_putc(&b, '/');
-  sb_puts(&b, name);
-  return sb_take(&b);
-}
-
 /* The CSV file name of a table, without folder: the JSON summary names it too. */
 static char *csv_name(const mp_results *r, const mp_table *t) {
   strbuf b = {0};

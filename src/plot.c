@@ -135,16 +135,6 @@ static char *strip_ext(const char *path) {
   return dot && dot > b ? xstrndup(path, (size_t)(dot - path)) : xstrdup(path);
 }
 
-static char *path_join(const char *dir, const char *name) {
-  strbuf b = {0};
-  if (dir && *dir) {
-    sb_puts(&b, dir);
-    if (dir[strlen(dir) - 1] != '/') sb_putc(&b, '/');
-  }
-  sb_puts(&b, name);
-  return sb_take(&b);
-}
-
 /* "text [unit]" or the bare text. */
 static char *col_label(const mp_column *c) {
   strbuf b = {0};

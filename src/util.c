@@ -229,6 +229,16 @@ void fmt_num(char *buf, size_t size, double v) {
   }
 }
 
+char *path_join(const char *dir, const char *name) {
+  strbuf b = {0};
+  if (dir && *dir) {
+    sb_puts(&b, dir);
+    if (dir[strlen(dir) - 1] != '/') sb_putc(&b, '/');
+  }
+  sb_puts(&b, name);
+  return sb_take(&b);
+}
+
 /* ---- map ----------------------------------------------------------------------------------- */
 
 void strmap_init(strmap *m) { memset(m, 0, sizeof *m); }

@@ -82,6 +82,7 @@ uint32_t str_ihash(const char *s);                          /* case-insensitive 
 uint32_t str_ihashn(const char *s, size_t n);
 int str_edit_distance(const char *a, const char *b, int limit); /* case-insensitive; > limit => limit+1 */
 void fmt_num(char *buf, size_t size, double v);             /* shortest %.*g that round-trips */
+char *path_join(const char *dir, const char *name);         /* dir/name (name alone for no dir); caller frees */
 
 /* ---- case-insensitive string -> int map (open addressing) -------------------------------- */
 
