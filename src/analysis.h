@@ -31,6 +31,10 @@ typedef struct item_prog {
   int n;
   xprog *prog;
   double *out;
+  /* the unknowns the items read (directly or as derivatives), when they read nothing else but
+   * time and constants: rows then need only these (-1 count: they read definitions too) */
+  int nread;
+  int *read;
 } item_prog;
 
 item_prog *items_compile(mp_system *s, const m_item *items, int n);

@@ -505,6 +505,35 @@ void bdf_interp(const bdf *b, double t, double *x, double *xd) {
   }
 }
 
+void bdf_interp_some(const bdf *b, double t, const int *idx, int m, double *x, double *xd) {
+  if (t == b->tn || b->nst == 0) {
+    for (int k = 0; k < m; k++) {
+      int i = idx[k];
+      x[i] = b->x[i] + (t - b->tn) * b->xd[i];
+      xd[i] = b->xd[i];
+    }
+    return;
+  }
+  double delt = t - b->tn, c[MAXORD + 2], d[MAXORD + 2], cc = 1, dd = 0, gam = delt / b->psi[0];
+  for (int j = 1; j <= b->kused; j++) {
+    dd = dd * gam + cc / b->psi[j - 1];
+    cc = cc * gam;
+    gam = (delt + b->psi[j - 1]) / b->psi[j];
+    c[j] = cc;
+    d[j] = dd;
+  }
+  for (int k = 0; k < m; k++) {
+    int i = idx[k];
+    double xv = b->phi[0][i], dv = 0;
+    for (int j = 1; j <= b->kused; j++) {
+      xv += c[j] * b->phi[j][i];
+      dv += d[j] * b->phi[j][i];
+    }
+    x[i] = xv;
+    xd[i] = dv;
+  }
+}
+
 const double *bdf_x(const bdf *b) { return b->x; }
 const double *bdf_xd(const bdf *b) { return b->xd; }
 double bdf_t(const bdf *b) { return b->tn; }

@@ -75,6 +75,10 @@ int bdf_step(bdf *b, double tstop, double *t);
  * (either may be NULL). At t = t_n they are the step's solution. */
 void bdf_interp(const bdf *b, double t, double *x, double *xd);
 
+/* The same for the unknowns idx[0..m) only (output rows that read a few of many unknowns);
+ * x[idx[k]] and xd[idx[k]] are written, nothing else. */
+void bdf_interp_some(const bdf *b, double t, const int *idx, int m, double *x, double *xd);
+
 /* Current solution and time. */
 const double *bdf_x(const bdf *b);
 const double *bdf_xd(const bdf *b);

@@ -28,6 +28,27 @@
 
 /* ---- items -------------------------------------------------------------------------------------- */
 
+typedef struct readset {
+  const mp_system *s;
+  unsigned char *mark;
+  item_prog *ip;
+} readset;
+
+static void note_read(void *user, int var) {
+  readset *r = user;
+  const mp_system *s = r->s;
+  int k = var < s->nvars ? s->var_unk[var] : -1;
+  if (k < 0 && var < s->nvars) k = s->dvar_unk[var];
+  if (k >= 0) {
+    if (!r->mark[k]) {
+      r->mark[k] = 1;
+      r->ip->read[r->ip->nread++] = k;
+    }
+  } else if (var != s->src_var) {
+    r->ip->nread = -1 - s->n; /* a definition or another variable: rows take the full path */
+  }
+}
+
 item_prog *items_compile(mp_system *s, const m_item *items, int n) {
   item_prog *ip = xcalloc(1, sizeof *ip);
   ip->n = n;
@@ -35,6 +56,11 @@ item_prog *items_compile(mp_system *s, const m_item *items, int n) {
   for (int i = 0; i < n; i++) outs[i] = items[i].x;
   ip->prog = xprog_compile(s->pool, n, outs);
   ip->out = xcalloc((size_t)n + 1, sizeof(double));
+  ip->read = xmalloc(sizeof(int) * (size_t)(s->n + 1));
+  readset r = {s, xcalloc((size_t)s->n + 1, 1), ip};
+  for (int i = 0; i < n && ip->nread >= 0; i++) x_foreach_var(s->pool, outs[i], note_read, &r);
+  if (ip->nread < 0) ip->nread = -1;
+  free(r.mark);
   free(outs);
   return ip;
 }
@@ -43,7 +69,27 @@ void items_free(item_prog *ip) {
   if (!ip) return;
   xprog_free(ip->prog);
   free(ip->out);
+  free(ip->read);
   free(ip);
+}
+
+/* Items at time t from the integrator's polynomial, interpolating only the unknowns they read
+ * when that is known (a big model printing a few items). x and xd are scratch, n long. */
+static void items_eval_interp(mp_system *s, item_prog *ip, const bdf *b, double t, double *x, double *xd) {
+  if (ip->nread < 0) {
+    bdf_interp(b, t, x, xd);
+    items_eval(s, ip, t, x, xd);
+    return;
+  }
+  bdf_interp_some(b, t, ip->read, ip->nread, x, xd);
+  for (int k = 0; k < ip->nread; k++) {
+    int i = ip->read[k];
+    s->vals[s->unk_var[i]] = x[i];
+    if (s->unk_dvar[i] >= 0) s->vals[s->unk_dvar[i]] = xd[i];
+  }
+  s->vals[s->src_var] = 1;
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
+  xprog_eval(ip->prog, &ev, ip->out);
 }
 
 void items_eval(mp_system *s, item_prog *ip, double t, const double *x, const double *xd) {
@@ -935,8 +981,10 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
         double tg = gi == grid ? tf : t0 + T * gi / grid;
         if (tg > tend + (event ? 1e-12 * T : 0)) break;
         if (event && fabs(tg - tend) <= 1e-12 * T) break; /* the event's rows below */
-        bdf_interp(b, tg, xi, xdi);
-        add_row(tab, s, ip, tg, tg, xi, xdi, row);
+        items_eval_interp(s, ip, b, tg, xi, xdi);
+        row[0] = tg;
+        memcpy(row + 1, ip->out, sizeof(double) * (size_t)ip->n);
+        table_add_row(tab, row);
       }
     } else if (!event) {
       add_row(tab, s, ip, t, t, bdf_x(b), bdf_xd(b), row);
