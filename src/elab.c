@@ -1064,7 +1064,7 @@ static int build_ufn(elab *E, scope *S, lufn *u) {
 
 /* ---- pass 1: declarations ----------------------------------------------------------------------- */
 
-static int expected_poles(int type, int *pairs, int *single) {
+static void expected_poles(int type, int *pairs, int *single) {
   *single = 0;
   if (is_block(type)) {
     *pairs = 1;
@@ -1077,7 +1077,6 @@ static int expected_poles(int type, int *pairs, int *single) {
   } else {
     *pairs = 1;
   }
-  return 1;
 }
 
 static void declare_element(elab *E, scope *S, const ast_stmt *st) {
@@ -1256,8 +1255,6 @@ static void declare_scope(elab *E, scope *S, const ast_stmt *const *body, int n)
 
 static void resolve_element(elab *E, scope *S, const ast_stmt *st, int ei) {
   m_elem *el = &E->m->elems.v[ei];
-  xpool *p = E->m->pool;
-  (void)p;
   if (el->type == EL_M) {
     for (int k = 0; k < 2; k++) {
       scope *in = NULL;
@@ -1437,10 +1434,7 @@ static void instantiate(elab *E, scope *S, pending_call *pc) {
 static const char *item_unit(elab *E, const ast_expr *e, const ast_doc *doc) {
   if (doc && doc->unit) return doc->unit;
   if (e->kind != AE_NAME || e->sel != SEL_NONE) return NULL;
-  scope *in = NULL;
-  const char *dot = strchr(e->name, '.');
-  entity *ent = dot ? NULL : lookup_local(E->top, e->name);
-  (void)in;
+  entity *ent = strchr(e->name, '.') ? NULL : lookup_local(E->top, e->name);
   if (!ent) return NULL;
   if (ent->kind == ENT_DEF) {
     const ldef *ld = &E->top->defs.v[ent->index];

@@ -184,9 +184,7 @@ static void number(lexer *L) {
       }
     }
     if (!found || is_ident_char(peekc(L, 0))) {
-      int e = L->pos;
       while (is_ident_char(peekc(L, 0))) L->pos++;
-      (void)e;
       diag_error(L->d, loc_at(L, beg),
                  "invalid number '%.*s': a number may be followed only by a scale suffix "
                  "(f p n u m k me meg g t pi)",

@@ -267,17 +267,11 @@ static void scan_switch(scanner *S, xnode *e) {
       }
       double td = a[1]->num, tr = a[2]->num, tw = a[3]->num, tfall = a[4]->num, per = a[5]->num;
       double corner[4] = {0, tr, tr + tw, tr + tw + tfall};
+      /* the corners of every period (of the one pulse when per <= 0) until past the run */
       for (int k = 0; k < 1000000; k++) {
         double base = td + k * per;
-        int any = 0;
-        for (int j = 0; j < 4; j++) {
-          xnode *g = a[0];
-          double before = S->bps->n;
-          roots(S, g, base + corner[j]);
-          any |= S->bps->n > before;
-        }
+        for (int j = 0; j < 4; j++) roots(S, a[0], base + corner[j]);
         if (!(per > 0) || base > eval_t(s, a[0], S->tf) + 1) break;
-        (void)any;
       }
       break;
     }
@@ -312,7 +306,6 @@ typedef struct tctx {
   double delta;          /* how far before/after a breakpoint its limits are evaluated */
   double left_t;         /* a residual at exactly this time is the left limit */
   double *r;
-  long setups_failed;
 } tctx;
 
 static double eval_time(const tctx *c, double t) { return t == c->left_t ? t - c->delta : t; }
@@ -784,7 +777,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   double atol = sec->opt_set[OPT_ATOL] ? sec->opt[OPT_ATOL] : run->atol > 0 ? run->atol : 1e-9;
   long maxsteps = sec->opt_set[OPT_MAXSTEPS] ? (long)sec->opt[OPT_MAXSTEPS] : 10000000L;
   mp_stats *st = &tab->stats;
-  tctx c = {run, s, n, fmax(1e-13 * T, 8e-16 * fmax(fabs(t0), fabs(tf))), NAN, NULL, 0};
+  tctx c = {run, s, n, fmax(1e-13 * T, 8e-16 * fmax(fabs(t0), fabs(tf))), NAN, NULL};
   c.r = xcalloc((size_t)n + 1, sizeof(double));
   double *x0 = xcalloc((size_t)n + 1, sizeof(double)), *xc = xcalloc((size_t)n + 1, sizeof(double));
   double *y = xcalloc((size_t)n + 1, sizeof(double)), *xi = xcalloc((size_t)n + 1, sizeof(double));
@@ -920,7 +913,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     F.f = xcalloc((size_t)fip->n * (size_t)F.N + 1, sizeof(double));
     while (F.next < F.N && four_time(&F, F.next) <= t0 + 1e-12 * T) four_take(s, &F, t0eval, xc, y);
   }
-  add_row_right(tab, s, ip, t0, t0, t0eval > t0 ? c.delta : c.delta, xc, y, xi, row);
+  add_row_right(tab, s, ip, t0, t0, c.delta, xc, y, xi, row);
   if (modes) {
     for (int i = 0; i < n; i++) EV.xs[i] = xc[i] + h_init * y[i];
     ev_modes(s, &EV, t0 + h_init, EV.xs, y, EV.at_start);
