@@ -7,7 +7,7 @@
 #   make install      install mpsim, libmpsim.a, mpsim.h, mpsim.pc and the man page under PREFIX
 #   make gallery      draw the plots of docs/gallery.md from the examples (needs gnuplot)
 #
-# Variables: CC, PREFIX (/usr/local), BUILD (build), SAN (sanitizer flags for BUILD).
+# Variables: CC, PREFIX (/usr/local), BUILD (build), SAN (sanitizer flags for BUILD), KLU_LIBS.
 
 CC      ?= cc
 PREFIX  ?= /usr/local
@@ -15,7 +15,13 @@ BUILD   ?= build
 OPT     ?= -O2 -g
 WARN    := -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wno-unused-parameter
 CFLAGS  += -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(WARN) $(SAN) -Iinclude -Isrc -I/usr/include/suitesparse
-LDLIBS  += -lklu -ldl -lpthread -lm
+# KLU and its companions are linked statically when Debian's archives are there: a process that
+# loads five fewer shared libraries starts about a millisecond sooner, which matters for runs of
+# a few milliseconds. KLU_LIBS=-lklu links the shared ones.
+SSLIB   ?= /usr/lib/x86_64-linux-gnu
+KLU_A   := $(foreach l,klu amd colamd btf suitesparseconfig,$(SSLIB)/lib$(l).a)
+KLU_LIBS ?= $(if $(strip $(foreach f,$(KLU_A),$(if $(wildcard $(f)),,missing))),-lklu,$(KLU_A))
+LDLIBS  += $(KLU_LIBS) -ldl -lpthread -lm
 
 LIB_SRC := $(wildcard src/*.c)
 LIB_OBJ := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)

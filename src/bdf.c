@@ -39,7 +39,9 @@ struct bdf {
   double *ee;              /* accumulated correction x_n+1 - x_pred */
   double *r;               /* residual, then Newton update */
   double *ewt;             /* error weights for this step */
-  double *tmp;
+  double *ewte;            /* the same, 0 for the unknowns outside the error test */
+  double *emask;           /* 1 for the unknowns of the error test, 0 for the others */
+  int wvalid;              /* ewt and ewte belong to x (complete_step keeps them up to date) */
 
   double alpha[MAXORD + 1], beta[MAXORD + 1], gamma[MAXORD + 1], sigma[MAXORD + 1];
   double psi[MAXORD + 1], psi_saved[MAXORD + 1];
@@ -53,37 +55,32 @@ struct bdf {
 
   /* from error_test, for complete_step and the failure handler */
   int knew;
-  double err_k, err_km1, terr_k, terr_km1;
+  double err_k, err_km1, terr_k, terr_km1, nrm_kp1;
 
   bdf_stats st;
 };
 
 /* ---- norms ---------------------------------------------------------------------------------- */
 
-/* Weighted RMS norm over every unknown: the corrector must converge in all of them. */
-static double norm_all(const bdf *b, const double *v) {
-  double s = 0;
-  for (int i = 0; i < b->n; i++) {
-    double e = v[i] * b->ewt[i];
-    s += e * e;
-  }
-  return b->n ? sqrt(s / b->n) : 0;
-}
-
 /* Weighted RMS norm over the unknowns of the error test (algebraic ones excluded). */
 static double norm_err(const bdf *b, const double *v) {
-  if (!b->p.err_mask) return norm_all(b, v);
   double s = 0;
-  for (int i = 0; i < b->n; i++)
-    if (b->p.err_mask[i]) {
-      double e = v[i] * b->ewt[i];
-      s += e * e;
-    }
+  for (int i = 0; i < b->n; i++) {
+    double e = v[i] * b->ewte[i];
+    s += e * e;
+  }
   return b->nmask ? sqrt(s / b->nmask) : 0;
 }
 
+/* The weights of x[i]; ewte is ewt with the algebraic unknowns' weights set to 0, so the error
+ * norms need no mask test. */
 static void set_weights(bdf *b) {
-  for (int i = 0; i < b->n; i++) b->ewt[i] = 1.0 / (b->rtol * fabs(b->x[i]) + b->atol);
+  for (int i = 0; i < b->n; i++) {
+    double w = 1.0 / (b->rtol * fabs(b->x[i]) + b->atol);
+    b->ewt[i] = w;
+    b->ewte[i] = w * b->emask[i];
+  }
+  b->wvalid = 1;
 }
 
 /* ---- life cycle ----------------------------------------------------------------------------- */
@@ -135,12 +132,13 @@ bdf *bdf_new(const bdf_problem *p, const bdf_opts *o) {
   }
 
   /* One block for every vector: maxord+1 differences and 10 work vectors. */
-  int nvec = b->maxord + 1 + 10;
+  int nvec = b->maxord + 1 + 11;
   size_t n = b->n > 0 ? (size_t)b->n : 1;
   double *blk = xcalloc(n * (size_t)nvec, sizeof(double));
   for (int j = 0; j <= b->maxord; j++) b->phi[j] = blk + n * (size_t)j;
-  double **work[] = {&b->x, &b->xd, &b->xn, &b->xdn, &b->xpred, &b->xdpred, &b->ee, &b->r, &b->ewt, &b->tmp};
-  for (int j = 0; j < 10; j++) *work[j] = blk + n * (size_t)(b->maxord + 1 + j);
+  double **work[] = {&b->x, &b->xd, &b->xn, &b->xdn, &b->xpred, &b->xdpred, &b->ee, &b->r, &b->ewt, &b->ewte, &b->emask};
+  for (int j = 0; j < 11; j++) *work[j] = blk + n * (size_t)(b->maxord + 1 + j);
+  for (int i = 0; i < b->n; i++) b->emask[i] = !p->err_mask || p->err_mask[i] ? 1.0 : 0.0;
   reset_history(b, 0, 0); /* a valid state even before bdf_init: at rest at t = 0 */
   return b;
 }
@@ -154,6 +152,7 @@ void bdf_free(bdf *b) {
 void bdf_init(bdf *b, double t, const double *x, const double *xd, double h) {
   memcpy(b->x, x, (size_t)b->n * sizeof(double));
   memcpy(b->xd, xd, (size_t)b->n * sizeof(double));
+  b->wvalid = 0;
   reset_history(b, t, h);
 }
 
@@ -201,29 +200,80 @@ static void set_coeffs(bdf *b) {
   /* The error constant of the variable-coefficient formula; never below the fixed-step one. */
   b->ck = fabs(b->alpha[k] + alphas - alpha0);
   if (b->ck < b->alpha[k]) b->ck = b->alpha[k];
-  for (int j = b->ns; j <= k; j++)
-    for (int i = 0; i < b->n; i++) b->phi[j][i] *= b->beta[j];
+  /* phi[j] for j >= ns is rescaled by beta[j] in predict's pass over the vectors */
 }
 
 /* Undoes set_coeffs after a rejected step. psi is restored from the copy taken before the step,
  * so the interpolant of the last accepted step stays valid even if the run ends here. */
 static void restore(bdf *b) {
   memcpy(b->psi, b->psi_saved, sizeof b->psi);
+  /* predict applied phi[j] *= beta[j] for j >= ns */
   for (int j = b->ns; j <= b->kk; j++)
     for (int i = 0; i < b->n; i++) b->phi[j][i] /= b->beta[j];
 }
 
-static void predict(bdf *b) {
-  int n = b->n;
-  memcpy(b->xpred, b->phi[0], (size_t)n * sizeof(double));
-  memset(b->xdpred, 0, (size_t)n * sizeof(double));
-  for (int j = 1; j <= b->kk; j++) {
-    const double *ph = b->phi[j];
-    double g = b->gamma[j];
-    for (int i = 0; i < n; i++) {
-      b->xpred[i] += ph[i];
-      b->xdpred[i] += g * ph[i];
+#if defined(__GNUC__)
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define ALWAYS_INLINE inline
+#endif
+
+/* One pass over the vectors: the rescaling of set_coeffs (phi[j] *= beta[j] for j >= ns), the
+ * predictor x_pred = sum phi[j], xd_pred = sum gamma[j]*phi[j], and the corrector's start
+ * (ee = 0, xn = x_pred, xdn = xd_pred). Written for a constant order K (and for rescaling or
+ * not), so the compiler unrolls the sums over j and vectorises over i. */
+static ALWAYS_INLINE void predict_k(bdf *b, const int K, const int scale) {
+  int n = b->n, ns = b->ns;
+  double be1 = 1 >= ns ? b->beta[1] : 1, be2 = 2 >= ns ? b->beta[2] : 1, be3 = 3 >= ns ? b->beta[3] : 1;
+  double be4 = 4 >= ns ? b->beta[4] : 1, be5 = 5 >= ns ? b->beta[5] : 1;
+  double g1 = b->gamma[1], g2 = K >= 2 ? b->gamma[2] : 0, g3 = K >= 3 ? b->gamma[3] : 0;
+  double g4 = K >= 4 ? b->gamma[4] : 0, g5 = K >= 5 ? b->gamma[5] : 0;
+  const double *restrict p0 = b->phi[0];
+  double *restrict p1 = b->phi[1], *restrict p2 = K >= 2 ? b->phi[2] : NULL;
+  double *restrict p3 = K >= 3 ? b->phi[3] : NULL, *restrict p4 = K >= 4 ? b->phi[4] : NULL;
+  double *restrict p5 = K >= 5 ? b->phi[5] : NULL;
+  double *restrict xp = b->xpred, *restrict xdp = b->xdpred, *restrict xn = b->xn, *restrict xdn = b->xdn;
+  double *restrict ee = b->ee;
+  for (int i = 0; i < n; i++) {
+    double v1 = p1[i], v2 = 0, v3 = 0, v4 = 0, v5 = 0;
+    if (K >= 2) v2 = p2[i];
+    if (K >= 3) v3 = p3[i];
+    if (K >= 4) v4 = p4[i];
+    if (K >= 5) v5 = p5[i];
+    if (scale) {
+      v1 *= be1;
+      p1[i] = v1;
+      if (K >= 2) p2[i] = v2 *= be2;
+      if (K >= 3) p3[i] = v3 *= be3;
+      if (K >= 4) p4[i] = v4 *= be4;
+      if (K >= 5) p5[i] = v5 *= be5;
     }
+    double x = p0[i] + v1, xd = g1 * v1;
+    if (K >= 2) x += v2, xd += g2 * v2;
+    if (K >= 3) x += v3, xd += g3 * v3;
+    if (K >= 4) x += v4, xd += g4 * v4;
+    if (K >= 5) x += v5, xd += g5 * v5;
+    xp[i] = x;
+    xdp[i] = xd;
+    xn[i] = x;
+    xdn[i] = xd;
+    ee[i] = 0;
+  }
+}
+
+static void predict(bdf *b) {
+  int sc = b->ns <= b->kk;
+  switch (b->kk * 2 + sc) {
+    case 2: predict_k(b, 1, 0); break;
+    case 3: predict_k(b, 1, 1); break;
+    case 4: predict_k(b, 2, 0); break;
+    case 5: predict_k(b, 2, 1); break;
+    case 6: predict_k(b, 3, 0); break;
+    case 7: predict_k(b, 3, 1); break;
+    case 8: predict_k(b, 4, 0); break;
+    case 9: predict_k(b, 4, 1); break;
+    case 10: predict_k(b, 5, 0); break;
+    default: predict_k(b, 5, 1); break;
   }
 }
 
@@ -238,18 +288,21 @@ static int newton(bdf *b, double t) {
   /* A matrix made for cjold is a matrix for cj with its d/dxd part off by cj/cjold; the factor
    * 2/(1 + cj/cjold) is the scaling that best compensates on stiff components (as in IDA). */
   double scale = b->cj != b->cjold ? 2.0 / (1.0 + b->cj / b->cjold) : 1.0;
+  double cj = b->cj, nscale = -scale;
+  double *r = b->r, *ee = b->ee, *xn = b->xn, *xdn = b->xdn, *xp = b->xpred, *xdp = b->xdpred, *w = b->ewt;
   for (int m = 0; m < NEWTON_MAXIT; m++) {
-    for (int i = 0; i < n; i++) b->r[i] = -b->r[i];
-    if (b->p.solve(b->p.user, b->r)) return FAIL_SETUP;
+    /* J*d = r, and the update is -d (scaled): one pass applies it and takes its norm */
+    if (b->p.solve(b->p.user, r)) return FAIL_SETUP;
     b->st.newton_iters++;
-    if (scale != 1.0)
-      for (int i = 0; i < n; i++) b->r[i] *= scale;
+    double s2 = 0;
     for (int i = 0; i < n; i++) {
-      b->ee[i] += b->r[i];
-      b->xn[i] = b->xpred[i] + b->ee[i];
-      b->xdn[i] = b->xdpred[i] + b->cj * b->ee[i];
+      double d = nscale * r[i], e = ee[i] + d, wd = d * w[i];
+      ee[i] = e;
+      xn[i] = xp[i] + e;
+      xdn[i] = xdp[i] + cj * e;
+      s2 += wd * wd;
     }
-    double del = norm_all(b, b->r);
+    double del = n ? sqrt(s2 / n) : 0;
     if (!isfinite(del)) return FAIL_CONV;
     if (m == 0) {
       b->oldnrm = del;
@@ -277,10 +330,12 @@ static int corrector(bdf *b, double t) {
   }
   /* A new step size makes the last rate estimate stale: demand a second iteration. */
   if (b->cj != b->cjlast) b->ss = 100;
-  for (;;) {
-    memset(b->ee, 0, (size_t)n * sizeof(double));
-    memcpy(b->xn, b->xpred, (size_t)n * sizeof(double));
-    memcpy(b->xdn, b->xdpred, (size_t)n * sizeof(double));
+  for (int pass = 0;; pass++) {
+    if (pass) { /* predict left the start in place for the first pass */
+      memset(b->ee, 0, (size_t)n * sizeof(double));
+      memcpy(b->xn, b->xpred, (size_t)n * sizeof(double));
+      memcpy(b->xdn, b->xdpred, (size_t)n * sizeof(double));
+    }
     if (residual(b, t)) return FAIL_RES;
     if (fresh) {
       b->st.setups++;
@@ -302,18 +357,31 @@ static int corrector(bdf *b, double t) {
  * decide whether to lower the order. */
 static int error_test(bdf *b) {
   int k = b->kk, n = b->n;
-  double enorm = norm_err(b, b->ee);
+  /* one pass for the norms of ee, phi[k] + ee, phi[k] + phi[k-1] + ee and (for complete_step's
+   * choice of order) ee - phi[k+1] */
+  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+  const double *ee = b->ee, *w = b->ewte;
+  const double *pk = b->phi[k], *pk1 = k > 1 ? b->phi[k - 1] : b->phi[0];
+  const double *pkp = k < b->maxord ? b->phi[k + 1] : b->phi[0];
+  for (int i = 0; i < n; i++) {
+    double e = ee[i] * w[i], a = e + pk[i] * w[i], c = a + pk1[i] * w[i], d = e - pkp[i] * w[i];
+    s0 += e * e;
+    s1 += a * a;
+    s2 += c * c;
+    s3 += d * d;
+  }
+  double nm = b->nmask ? (double)b->nmask : 1.0;
+  double enorm = b->nmask ? sqrt(s0 / nm) : 0;
+  b->nrm_kp1 = k < b->maxord && b->nmask ? sqrt(s3 / nm) : 0;
   b->err_k = b->sigma[k] * enorm;
   b->terr_k = (k + 1) * b->err_k;
   b->knew = k;
   b->err_km1 = b->terr_km1 = 0;
   if (k > 1) {
-    for (int i = 0; i < n; i++) b->tmp[i] = b->phi[k][i] + b->ee[i];
-    b->err_km1 = b->sigma[k - 1] * norm_err(b, b->tmp);
+    b->err_km1 = b->sigma[k - 1] * (b->nmask ? sqrt(s1 / nm) : 0);
     b->terr_km1 = k * b->err_km1;
     if (k > 2) {
-      for (int i = 0; i < n; i++) b->tmp[i] += b->phi[k - 1][i];
-      double terr_km2 = (k - 1) * b->sigma[k - 2] * norm_err(b, b->tmp);
+      double terr_km2 = (k - 1) * b->sigma[k - 2] * (b->nmask ? sqrt(s2 / nm) : 0);
       if (fmax(b->terr_km1, terr_km2) <= b->terr_k) b->knew = k - 1;
     } else if (b->terr_km1 <= 0.5 * b->terr_k) {
       b->knew = k - 1;
@@ -322,10 +390,60 @@ static int error_test(bdf *b) {
   return b->ck * enorm <= 1.0;
 }
 
+/* One pass after an accepted step of order K: phi[K+1] = ee (when K < maxord: top), phi[K] += ee,
+ * phi[j] += phi[j+1] downwards, phi[0] = x_n+1 (the corrected value rather than the sum, so x,
+ * phi and the interpolant agree exactly at t_n+1), and the error weights of x_n+1 for the next
+ * step. */
+static ALWAYS_INLINE void update_k(bdf *b, const int K, const int top) {
+  int n = b->n;
+  double rtol = b->rtol, atol = b->atol;
+  double *restrict p0 = b->phi[0], *restrict p1 = b->phi[1], *restrict p2 = K + top >= 2 ? b->phi[2] : NULL;
+  double *restrict p3 = K + top >= 3 ? b->phi[3] : NULL, *restrict p4 = K + top >= 4 ? b->phi[4] : NULL;
+  double *restrict p5 = K + top >= 5 ? b->phi[5] : NULL;
+  const double *restrict ee = b->ee, *restrict xn = b->xn, *restrict em = b->emask;
+  double *restrict w = b->ewt, *restrict we = b->ewte;
+  for (int i = 0; i < n; i++) {
+    double e = ee[i], v;
+    if (top) {
+      if (K == 1) p2[i] = e;
+      if (K == 2) p3[i] = e;
+      if (K == 3) p4[i] = e;
+      if (K == 4) p5[i] = e;
+    }
+    v = e;
+    if (K >= 5) p5[i] = v += p5[i];
+    if (K >= 4) p4[i] = v += p4[i];
+    if (K >= 3) p3[i] = v += p3[i];
+    if (K >= 2) p2[i] = v += p2[i];
+    p1[i] = v + p1[i];
+    double xi = xn[i];
+    p0[i] = xi;
+    double wi = 1.0 / (rtol * fabs(xi) + atol);
+    w[i] = wi;
+    we[i] = wi * em[i];
+  }
+}
+
+static void update_history(bdf *b) {
+  int top = b->kused < b->maxord;
+  switch (b->kused * 2 + top) {
+    case 2: update_k(b, 1, 0); break;
+    case 3: update_k(b, 1, 1); break;
+    case 4: update_k(b, 2, 0); break;
+    case 5: update_k(b, 2, 1); break;
+    case 6: update_k(b, 3, 0); break;
+    case 7: update_k(b, 3, 1); break;
+    case 8: update_k(b, 4, 0); break;
+    case 9: update_k(b, 4, 1); break;
+    case 10: update_k(b, 5, 0); break;
+    default: update_k(b, 5, 1); break;
+  }
+  b->wvalid = 1;
+}
+
 /* After an accepted step: choose order and step for the next one, then fold the correction
  * into the history. */
 static void complete_step(bdf *b) {
-  int n = b->n;
   b->nst++;
   b->st.steps++;
   int kdiff = b->kk - b->kused;
@@ -351,8 +469,7 @@ static void complete_step(bdf *b) {
     else if (b->kk + 1 >= b->ns || kdiff == 1)
       action = MAINTAIN; /* phi[k+1] does not yet hold a comparable difference */
     if (action == UNSET) {
-      for (int i = 0; i < n; i++) b->tmp[i] = b->ee[i] - b->phi[b->kk + 1][i];
-      double terr_kp1 = norm_err(b, b->tmp);
+      double terr_kp1 = b->nrm_kp1; /* the norm of ee - phi[k+1], from error_test */
       err_kp1 = terr_kp1 / (b->kk + 2);
       if (b->kk == 1)
         action = terr_kp1 >= 0.5 * b->terr_k ? MAINTAIN : RAISE;
@@ -378,14 +495,7 @@ static void complete_step(bdf *b) {
   }
   if (b->hh > b->hmax) b->hh = b->hmax;
 
-  int k = b->kused;
-  if (k < b->maxord) memcpy(b->phi[k + 1], b->ee, (size_t)n * sizeof(double));
-  for (int i = 0; i < n; i++) b->phi[k][i] += b->ee[i];
-  for (int j = k - 1; j >= 1; j--)
-    for (int i = 0; i < n; i++) b->phi[j][i] += b->phi[j + 1][i];
-  /* phi[0] is x_n+1 up to rounding; take the corrected value so x, phi and the interpolant agree
-   * exactly at t_n+1. */
-  memcpy(b->phi[0], b->xn, (size_t)n * sizeof(double));
+  update_history(b);
 
   double *s = b->x;
   b->x = b->xn;
@@ -414,7 +524,7 @@ static int fail_status(int why) {
 int bdf_step(bdf *b, double tstop, double *t) {
   *t = b->tn;
   if (!(tstop > b->tn)) return BDF_OK; /* already there: nothing to do */
-  set_weights(b);
+  if (!b->wvalid) set_weights(b);
   if (b->hh <= 0) set_first_step(b, initial_step(b, tstop));
   /* Default: steps so small that t + h barely differs from t in floating point. */
   double hmin = b->hmin > 0 ? b->hmin : 1e-14 * fabs(b->tn);

@@ -838,6 +838,7 @@ void form_free(mp_system *s) {
   for (int i = 0; i < s->nouts_def; i++) xprog_free(s->outdef_prog[i]);
   free(s->outdef_var);
   free(s->outdef_prog);
+  form_lin_free(s->lin);
   free(s);
 }
 

@@ -32,6 +32,8 @@ typedef struct feq {
   int index, sub;
 } feq;
 
+typedef struct form_lin form_lin;
+
 typedef struct mp_system {
   const mp_model *m;
   xpool *pool;            /* the model's pool (expressions are added to it) */
@@ -70,7 +72,18 @@ typedef struct mp_system {
    * delay reads the present value; see xeval) */
   double (*delay)(void *user, const xnode *x, double t_past);
   void *delay_user;
+  form_lin *lin;          /* the residual as G x + C x' + f(t), when form_lin_prepare found it */
 } mp_system;
+
+/* Linear systems (form_lin.c). When every residual is affine in the unknowns and their
+ * derivatives with constant coefficients, F = G x + C x' + f(t): form_lin_prepare() finds that
+ * (once; it returns 1 and sets s->lin, else 0), form_lin_residual() evaluates F as a sparse
+ * product (nonzero when a value is not finite), form_lin_jac() writes G + cj*C into s->jac.
+ * Neither touches s->vals beyond reading the source scale. */
+int form_lin_prepare(mp_system *s);
+int form_lin_residual(mp_system *s, double t, const double *x, const double *xd, double *r);
+void form_lin_jac(mp_system *s, double cj);
+void form_lin_free(form_lin *L);
 
 /* Builds the system; structural errors go to d and make it return NULL. */
 mp_system *form_build(const mp_model *m, mp_diags *d);

@@ -312,12 +312,16 @@ static double eval_time(const tctx *c, double t) { return t == c->left_t ? t - c
 
 static int cb_residual(void *user, double t, const double *x, const double *xd, double *r) {
   tctx *c = user;
+  if (c->s->lin) return form_lin_residual(c->s, eval_time(c, t), x, xd, r);
   return form_eval(c->s, eval_time(c, t), x, xd, 0, r, 0, NULL);
 }
 
 static int cb_setup(void *user, double t, const double *x, const double *xd, double cj) {
   tctx *c = user;
-  form_eval(c->s, eval_time(c, t), x, xd, cj, c->r, 1, NULL);
+  if (c->s->lin)
+    form_lin_jac(c->s, cj);
+  else
+    form_eval(c->s, eval_time(c, t), x, xd, cj, c->r, 1, NULL);
   int bad;
   return ls_factor(c->run->ls, c->s->jac, &bad);
 }
@@ -778,6 +782,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   long maxsteps = sec->opt_set[OPT_MAXSTEPS] ? (long)sec->opt[OPT_MAXSTEPS] : 10000000L;
   mp_stats *st = &tab->stats;
   tctx c = {run, s, n, fmax(1e-13 * T, 8e-16 * fmax(fabs(t0), fabs(tf))), NAN, NULL};
+  form_lin_prepare(s); /* a linear system evaluates its residual as a sparse product */
   c.r = xcalloc((size_t)n + 1, sizeof(double));
   double *x0 = xcalloc((size_t)n + 1, sizeof(double)), *xc = xcalloc((size_t)n + 1, sizeof(double));
   double *y = xcalloc((size_t)n + 1, sizeof(double)), *xi = xcalloc((size_t)n + 1, sizeof(double));
