@@ -6,7 +6,7 @@
 #
 # Packages are installed with apt-get, as root or through sudo, only when something is missing:
 # the compiler and make (build-essential), KLU (libsuitesparse-dev), LAPACKE (liblapacke-dev,
-# libopenblas-dev), gnuplot (gnuplot-nox) and python3 (the test suite's checker).
+# libopenblas-dev; liblapack3 libblas3), gnuplot (gnuplot-nox) and python3 (the test suite's checker).
 set -eu
 cd "$(dirname "$0")"
 
@@ -30,6 +30,7 @@ for tool in cc make ar; do
 done
 [ -f /usr/include/suitesparse/klu.h ] || missing="$missing libsuitesparse-dev"
 [ -f /usr/include/lapacke.h ] || missing="$missing liblapacke-dev libopenblas-dev"
+[ -f /usr/lib/x86_64-linux-gnu/lapack/liblapack.so.3 ] || missing="$missing liblapack3 libblas3"
 command -v gnuplot >/dev/null 2>&1 || missing="$missing gnuplot-nox"
 command -v python3 >/dev/null 2>&1 || missing="$missing python3"
 missing=${missing# }

@@ -565,6 +565,11 @@ static void test_cancel_and_repeated(void) {
   fix_free(&x);
 }
 
+static int cmp_double(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return x < y ? -1 : x > y;
+}
+
 static void test_gen_eig(void) {
   /* det(A - l B) with B singular: eigenvalues 2 and 3, one infinite */
   double A[9] = {2, 0, 0, 0, 3, 0, 0, 0, 1}, B[9] = {1, 0, 0, 0, 1, 0, 0, 0, 0};
@@ -581,6 +586,50 @@ static void test_gen_eig(void) {
   double A2[4] = {1, 0, 0, 0}, B2[4] = {1, 0, 0, 0};
   k = lin_gen_eig(2, A2, B2, ev, &sing);
   CHECK(sing);
+
+  /* both LAPACK back ends of lapack.c (the reference one up to order 400, LAPACKE beyond): an
+   * upper triangular A with diagonal 1..n and B = I, rotated by a dense orthogonal
+   * Householder reflection Q = I - 2 v v'/v'v (A -> Q A Q, B -> Q B Q = I) */
+  for (int n = 5; n <= 450; n += 445) {
+    size_t nn = (size_t)n * (size_t)n;
+    double *T = calloc(nn, sizeof(double)), *Q = calloc(nn, sizeof(double)), *W = calloc(nn, sizeof(double));
+    double *An = calloc(nn, sizeof(double)), *Bn = calloc(nn, sizeof(double)), vv = 0;
+    double *v = calloc((size_t)n, sizeof(double));
+    cplx *e = calloc((size_t)n, sizeof(cplx));
+    for (int i = 0; i < n; i++) {
+      v[i] = 1.0 + 0.37 * i;
+      vv += v[i] * v[i];
+      for (int j = i; j < n; j++) T[i + (size_t)j * n] = i == j ? i + 1 : 0.01 * (j - i);
+    }
+    for (int i = 0; i < n; i++)
+      for (int j = 0; j < n; j++) Q[i + (size_t)j * n] = (i == j) - 2 * v[i] * v[j] / vv;
+    for (int i = 0; i < n; i++) /* W = T Q */
+      for (int j = 0; j < n; j++) {
+        double a = 0;
+        for (int l = 0; l < n; l++) a += T[i + (size_t)l * n] * Q[l + (size_t)j * n];
+        W[i + (size_t)j * n] = a;
+      }
+    for (int i = 0; i < n; i++) /* An = Q W, Bn = I */
+      for (int j = 0; j < n; j++) {
+        double a = 0;
+        for (int l = 0; l < n; l++) a += Q[i + (size_t)l * n] * W[l + (size_t)j * n];
+        An[i + (size_t)j * n] = a;
+        Bn[i + (size_t)j * n] = i == j;
+      }
+    k = lin_gen_eig(n, An, Bn, e, &sing);
+    CHECK(k == n && !sing);
+    double *re = calloc((size_t)n, sizeof(double)), maxim = 0;
+    for (int i = 0; i < k; i++) {
+      re[i] = creal(e[i]);
+      maxim = fmax(maxim, fabs(cimag(e[i])));
+    }
+    qsort(re, (size_t)k, sizeof(double), cmp_double);
+    double maxerr = 0;
+    for (int i = 0; i < k; i++) maxerr = fmax(maxerr, fabs(re[i] - (i + 1)));
+    CHECK_NEAR(maxerr, 0, 1e-8 * n, 0);
+    CHECK_NEAR(maxim, 0, 1e-8 * n, 0);
+    free(T), free(Q), free(W), free(An), free(Bn), free(v), free(e), free(re);
+  }
 }
 
 /* A nonlinear conductance I = (1 + V^2) V fed by 2: the operating point V = 1, dI/dV = 4. PZ without
