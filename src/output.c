@@ -247,9 +247,12 @@ static void print_heading(FILE *f, const mp_results *r, const mp_table *t) {
 }
 
 /* Writes s right-aligned in w display columns, preceded by the column gap unless first. */
-static void print_cell(FILE *f, const char *s, int w, int first) {
-  if (!first) fputs("  ", f);
-  fprintf(f, "%*s%s", w - text_width(s) > 0 ? w - text_width(s) : 0, "", s);
+/* Appends s right-aligned in w columns (two spaces before every column but the first). */
+static void put_cell(strbuf *line, const char *s, int w, int first) {
+  static const char spaces[] = "                                ";
+  int pad = w - text_width(s) + (first ? 0 : 2);
+  for (; pad > 0; pad -= 32) sb_putn(line, spaces, pad < 32 ? (size_t)pad : 32);
+  sb_puts(line, s);
 }
 
 void out_print_table(FILE *f, const mp_results *r, const mp_table *t) {
@@ -259,31 +262,37 @@ void out_print_table(FILE *f, const mp_results *r, const mp_table *t) {
     fputs("(no rows)\n", f);
     return;
   }
-  /* one pass to size the columns, one to print: the widest of header and numbers wins */
+  /* every number formatted once; the widest of header and numbers sizes a column */
+  enum { CELL = 32 };
   int *w = xcalloc((size_t)nc, sizeof *w);
   char **head = xcalloc((size_t)nc, sizeof *head);
-  char num[32];
+  char *cells = xmalloc((size_t)nr * (size_t)nc * CELL);
   for (int j = 0; j < nc; j++) {
     strbuf b = {0};
     header_text(&b, &t->cols.v[j]);
     head[j] = sb_take(&b);
     w[j] = text_width(head[j]);
   }
-  for (int i = 0; i < nr; i++)
+  for (size_t i = 0; i < (size_t)nr; i++)
     for (int j = 0; j < nc; j++) {
-      fmt_g(num, sizeof num, 6, t->data.v[(size_t)i * nc + j]);
-      if ((int)strlen(num) > w[j]) w[j] = (int)strlen(num);
+      char *num = cells + (i * (size_t)nc + (size_t)j) * CELL;
+      fmt_g(num, CELL, 6, t->data.v[i * (size_t)nc + (size_t)j]);
+      int len = (int)strlen(num);
+      if (len > w[j]) w[j] = len;
     }
-  for (int j = 0; j < nc; j++) print_cell(f, head[j], w[j], j == 0);
-  fputc('\n', f);
-  for (int i = 0; i < nr; i++) {
-    for (int j = 0; j < nc; j++) {
-      fmt_g(num, sizeof num, 6, t->data.v[(size_t)i * nc + j]);
-      print_cell(f, num, w[j], j == 0);
-    }
-    fputc('\n', f);
+  strbuf line = {0};
+  for (int j = 0; j < nc; j++) put_cell(&line, head[j], w[j], j == 0);
+  sb_putc(&line, '\n');
+  fwrite(line.s, 1, line.len, f);
+  for (size_t i = 0; i < (size_t)nr; i++) {
+    line.len = 0;
+    for (int j = 0; j < nc; j++) put_cell(&line, cells + (i * (size_t)nc + (size_t)j) * CELL, w[j], j == 0);
+    sb_putc(&line, '\n');
+    fwrite(line.s, 1, line.len, f);
   }
+  sb_free(&line);
   for (int j = 0; j < nc; j++) free(head[j]);
+  free(cells);
   free(head);
   free(w);
 }

@@ -517,9 +517,23 @@ static void ev_modes(mp_system *s, events *E, double t, const double *x, const d
   xprog_eval(E->prog->prog, &ev, out);
 }
 
+/* The modes at t inside the last step, interpolating only the unknowns they read. */
 static void ev_modes_at(mp_system *s, events *E, const bdf *b, double t, double *out) {
-  bdf_interp(b, t, E->xs, E->xds);
-  ev_modes(s, E, t, E->xs, E->xds, out);
+  const item_prog *ip = E->prog;
+  if (ip->nread < 0) {
+    bdf_interp(b, t, E->xs, E->xds);
+    ev_modes(s, E, t, E->xs, E->xds, out);
+    return;
+  }
+  bdf_interp_some(b, t, ip->read, ip->nread, E->xs, E->xds);
+  for (int k = 0; k < ip->nread; k++) {
+    int i = ip->read[k];
+    s->vals[s->unk_var[i]] = E->xs[i];
+    if (s->unk_dvar[i] >= 0) s->vals[s->unk_dvar[i]] = E->xds[i];
+  }
+  s->vals[s->src_var] = 1;
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
+  xprog_eval(ip->prog, &ev, out);
 }
 
 /* The first mode that is not held and differs between a and b, or -1. */

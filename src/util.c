@@ -215,11 +215,18 @@ int str_edit_distance(const char *a, const char *b, int limit) {
 }
 
 void fmt_num(char *buf, size_t size, double v) {
-  int prec = 1;
-  for (; prec < 17; prec++) {
-    snprintf(buf, size, "%.*g", prec, v);
-    if (strtod(buf, NULL) == v) break;
+  /* the shortest precision that reads back: a number that reads back at p digits does at p + 1
+   * too, so bisect (17 always does) */
+  int lo = 1, hi = 17;
+  while (lo < hi) {
+    int mid = (lo + hi) / 2;
+    snprintf(buf, size, "%.*g", mid, v);
+    if (strtod(buf, NULL) == v)
+      hi = mid;
+    else
+      lo = mid + 1;
   }
+  int prec = lo;
   snprintf(buf, size, "%.*g", prec, v);
   /* 890 rather than 8.9e+02: show whole digits up to 15 without an exponent */
   double a = fabs(v);
