@@ -77,43 +77,41 @@ void results_free(mp_results *r) {
  * integer with one multiplication (exact to an ulp or two, so the last digit may differ from
  * printf's where the value sits on a rounding boundary) and laid out as %g does. Values far
  * outside the double range of the power table fall back to snprintf. */
-static void fmt_g(char *buf, size_t size, int prec, double v) {
+void out_fmt_g(char *buf, size_t size, int prec, double v) {
   static const double p10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
                                1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
-  if (isnan(v)) {
-    snprintf(buf, size, "nan");
-    return;
-  }
-  if (isinf(v)) {
-    snprintf(buf, size, v > 0 ? "inf" : "-inf");
-    return;
-  }
-  if (v == 0) {
-    snprintf(buf, size, signbit(v) ? "-0" : "0");
-    return;
-  }
-  double a = fabs(v);
-  int e = (int)floor(log10(a));
-  int k = prec - 1 - e; /* a * 10^k has prec digits before the point */
-  if (prec < 1 || prec > 15 || size < 32 || k > 44 || k < -44) {
+  if (size < 32) {
     snprintf(buf, size, "%.*g", prec, v);
     return;
   }
+  if (isnan(v) || isinf(v) || v == 0) {
+    strcpy(buf, isnan(v) ? "nan" : isinf(v) ? (v > 0 ? "inf" : "-inf") : signbit(v) ? "-0" : "0");
+    return;
+  }
+  double a = fabs(v);
+  /* the decimal exponent from the binary one: a >= 2^(e2-1), so this is the true one or one
+   * low (then a * 10^k has a digit too many, and the exponent is raised before rounding, so
+   * the digits are rounded once) */
+  int e2;
+  frexp(a, &e2);
+  int e = (int)floor((e2 - 1) * 0.30102999566398120);
+  int k = prec - 1 - e; /* a * 10^k has prec digits before the point */
+  if (prec < 1 || prec > 15 || k > 44 || k < -43) {
+    snprintf(buf, size, "%.*g", prec, v);
+    return;
+  }
+  double top_d = p10[prec];
   double m = k >= 0 ? (k <= 22 ? a * p10[k] : a * p10[22] * p10[k - 22]) : (-k <= 22 ? a / p10[-k] : a / p10[22] / p10[-k - 22]);
-  unsigned long long q = (unsigned long long)(m + 0.5);
-  unsigned long long top = (unsigned long long)p10[prec];
-  if (q >= top) { /* rounding carried into a new digit, or log10 was one low */
-    q = (q + 5) / 10;
+  if (m + 0.5 >= top_d) {
     e++;
-  } else if (q < top / 10) { /* log10 was one high */
-    e--;
-    k++;
+    k--;
     m = k >= 0 ? (k <= 22 ? a * p10[k] : a * p10[22] * p10[k - 22]) : (-k <= 22 ? a / p10[-k] : a / p10[22] / p10[-k - 22]);
-    q = (unsigned long long)(m + 0.5);
-    if (q >= top) {
-      q = (q + 5) / 10;
-      e++;
-    }
+  }
+  unsigned long long q = (unsigned long long)(m + 0.5);
+  unsigned long long top = (unsigned long long)top_d;
+  if (q >= top) { /* 9.99...95 rounded up to a new digit: q == top exactly */
+    q /= 10;
+    e++;
   }
   char dig[24];
   for (int i = prec - 1; i >= 0; i--) {
@@ -276,7 +274,7 @@ void out_print_table(FILE *f, const mp_results *r, const mp_table *t) {
   for (size_t i = 0; i < (size_t)nr; i++)
     for (int j = 0; j < nc; j++) {
       char *num = cells + (i * (size_t)nc + (size_t)j) * CELL;
-      fmt_g(num, CELL, 6, t->data.v[i * (size_t)nc + (size_t)j]);
+      out_fmt_g(num, CELL, 6, t->data.v[i * (size_t)nc + (size_t)j]);
       int len = (int)strlen(num);
       if (len > w[j]) w[j] = len;
     }
@@ -335,7 +333,7 @@ static void csv_body(FILE *f, const mp_table *t) {
     for (int j = 0; j < nc; j++) {
       double v = t->data.v[(size_t)i * nc + j];
       if (four && isnan(v)) snprintf(num, sizeof num, "%s", j == hcol ? "thd" : "");
-      else fmt_g(num, sizeof num, 12, v);
+      else out_fmt_g(num, sizeof num, 12, v);
       if (j) fputc(',', f);
       fputs(num, f);
     }

@@ -53,6 +53,9 @@ void results_free(mp_results *r);
 /* Writers (output.c). The file writers write to a temporary name in dir and rename when
  * complete; they return 0, or -1 with errno set (the caller reports it). */
 void out_print_table(FILE *f, const mp_results *r, const mp_table *t);
+/* %.*g (prec 1..15, size >= 32) without printf, for tables; the last digit may differ from
+ * printf's by one where the value sits on a rounding boundary. */
+void out_fmt_g(char *buf, size_t size, int prec, double v);
 int out_write_csv(const char *dir, const mp_results *r, const mp_table *t, char **path_out);
 int out_write_json(const char *dir, const mp_results *r, char **path_out);
 int out_write_dynast(const char *dir, const mp_results *r, char **path_out);

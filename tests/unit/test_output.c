@@ -385,7 +385,50 @@ static void test_console(const mp_results *r) {
   results_free(&q);
 }
 
+/* out_fmt_g against printf's %.*g: random values over the whole range of the power table and
+ * around rounding boundaries. The same text, or (documented) the last digit one off where the
+ * value sits within a few ulps of a rounding boundary: the two then read back within one unit
+ * of the last digit, and such cases stay rare. */
+static void test_fmt_g(void) {
+  unsigned long long st = 88172645463325252ULL;
+  int bad = 0, off = 0, total = 0;
+  const int precs[] = {6, 12};
+  for (int pi = 0; pi < 2; pi++)
+    for (int i = 0; i < 100000; i++) {
+      st ^= st << 13, st ^= st >> 7, st ^= st << 17;
+      double mant = (double)(st >> 11) / 9007199254740992.0; /* [0, 1) */
+      int ex = (int)((st >> 3) % 80) - 40;
+      double v = (1 + 9 * mant) * pow(10, ex);
+      if (i % 7 == 0) v = -v;
+      if (i % 11 == 0) v = round(v * 1000) / 1000; /* short decimals */
+      if (i % 13 == 0) v = (double)(i % 1000) + 0.5;  /* ties */
+      char a[40], b[40];
+      out_fmt_g(a, sizeof a, precs[pi], v);
+      snprintf(b, sizeof b, "%.*g", precs[pi], v);
+      total++;
+      if (strcmp(a, b) == 0) continue;
+      double x = strtod(a, NULL), y = strtod(b, NULL);
+      double unit = pow(10, floor(log10(fabs(y))) - (precs[pi] - 1));
+      if (fabs(x - y) <= 1.0001 * unit)
+        off++;
+      else if (bad++ < 5)
+        fprintf(stderr, "out_fmt_g(%.17g, %d) = %s, printf %s\n", v, precs[pi], a, b);
+    }
+  CHECK(bad == 0);
+  CHECK(off * 1000 < total); /* under 0.1 %% */
+  char z[40];
+  out_fmt_g(z, sizeof z, 6, 0.0);
+  CHECK(strcmp(z, "0") == 0);
+  out_fmt_g(z, sizeof z, 6, 1e300);
+  CHECK(strcmp(z, "1e+300") == 0);
+  out_fmt_g(z, sizeof z, 6, 999999.6);
+  CHECK(strcmp(z, "1e+06") == 0);
+  out_fmt_g(z, sizeof z, 6, 0.000123456);
+  CHECK(strcmp(z, "0.000123456") == 0);
+}
+
 int main(void) {
+  test_fmt_g();
   char dir[] = "/tmp/mpsim-test-output.XXXXXX";
   if (!mkdtemp(dir)) {
     perror("mkdtemp");
