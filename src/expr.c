@@ -308,12 +308,43 @@ static void ufn_copy(arena *a, xufn *dst, const xufn *f) {
 
 /* ---- the pool ---------------------------------------------------------------------------------- */
 
+/* Every walk over the DAG keeps, for the call's duration, what it learnt about each node it
+ * visited. The pool lends it one of these tables indexed by node id: an entry counts only when
+ * its stamp is the table's current epoch, so starting a walk costs one increment (no clearing)
+ * and its cost follows the nodes visited, not the size of the pool. A walk started while every
+ * table is lent out (a callback that walks again) falls back to a private hash map. */
+typedef union idval {
+  xnode *node;
+  double num;
+  int32_t reg;
+} idval;
+
+typedef VEC(const xnode *) nodestack;
+
+typedef struct walktab {
+  uint32_t *stamp; /* stamp[id] == epoch: val[id] is set */
+  idval *val;
+  uint32_t cap;    /* ids below cap have a slot */
+  uint32_t epoch;
+  int busy;
+  nodestack stack; /* for iterative walks */
+} walktab;
+
+enum { NWALKTAB = 3, NUMCACHE_BITS = 6 };
+
 struct xpool {
   arena mem;     /* nodes and user functions */
   xnode **slots; /* open-addressing hash table of every node; cap is a power of two */
   uint32_t cap;
   int count;
   VEC(xufn *) ufns;
+  walktab walk[NWALKTAB];
+  /* x_diff of node id with respect to a variable it does not read (the same node whatever the
+   * variable), NULL when not computed yet; zd_cap slots */
+  xnode **zd;
+  uint32_t zd_cap;
+  xnode *num0, *num1; /* the constants 0 and 1 (not -0), once made */
+  xnode *numcache[1 << NUMCACHE_BITS]; /* see x_num */
 };
 
 xpool *xpool_new(void) {
@@ -329,6 +360,12 @@ void xpool_free(xpool *p) {
   arena_free(&p->mem);
   free(p->slots);
   vec_free(p->ufns);
+  for (int i = 0; i < NWALKTAB; i++) {
+    free(p->walk[i].stamp);
+    free(p->walk[i].val);
+    vec_free(p->walk[i].stack);
+  }
+  free(p->zd);
   free(p);
 }
 
@@ -415,6 +452,8 @@ static xnode *intern(xpool *p, xkind kind, int fn, int nargs, xnode *const *args
   e->nargs = (uint16_t)nargs;
   e->id = (uint32_t)p->count++;
   e->hash = h;
+  e->vmask = kind == X_VAR ? 1u << ((unsigned)var & 31u) : 0;
+  for (int k = 0; k < nargs; k++) e->vmask |= args[k]->vmask;
   switch (kind) {
     case X_NUM:
       e->num = num;
@@ -441,7 +480,18 @@ static xnode *mk(xpool *p, xkind kind, int fn, int nargs, xnode *const *args) {
 
 /* ---- constructors -------------------------------------------------------------------------- */
 
-xnode *x_num(xpool *p, double v) { return intern(p, X_NUM, 0, 0, NULL, v, 0, 0, 0); }
+/* Folding makes the same few constants (0, -0, 1, the model's values) over and over: a small
+ * direct-mapped cache of constant nodes, by bit pattern, spares most of them the hash table. */
+xnode *x_num(xpool *p, double v) {
+  uint64_t bits = dbl_bits(v);
+  xnode **slot = &p->numcache[(bits * 0x9E3779B97F4A7C15ull) >> (64 - NUMCACHE_BITS)];
+  if (*slot && dbl_bits((*slot)->num) == bits) return *slot;
+  xnode *e = intern(p, X_NUM, 0, 0, NULL, v, 0, 0, 0);
+  *slot = e;
+  if (bits == 0) p->num0 = e;
+  else if (bits == 0x3FF0000000000000ull) p->num1 = e;
+  return e;
+}
 xnode *x_var(xpool *p, int var) { return intern(p, X_VAR, 0, 0, NULL, 0, var, 0, 0); }
 xnode *x_time(xpool *p) { return mk(p, X_TIME, 0, 0, NULL); }
 
@@ -513,8 +563,11 @@ static xnode *make_mul(xpool *p, xnode *a, xnode *b) {
 
 xnode *x_bin(xpool *p, xkind k, xnode *a, xnode *b) {
   assert(k >= X_ADD && k <= X_OR);
+  if (is_num(a) && is_num(b)) { /* fold(), without its general argument array: the hot case */
+    double v[2] = {a->num, b->num};
+    return x_num(p, op_value(k, 0, 2, v, 0));
+  }
   xnode *args[2] = {a, b};
-  if (is_num(a) && is_num(b)) return fold(p, k, 0, 2, args);
   switch (k) {
     case X_ADD:
       if (x_is_num(a, 0)) return b;
@@ -593,15 +646,8 @@ static xnode *xpow(xpool *p, xnode *a, xnode *b) { return x_bin(p, X_POW, a, b);
 
 /* ---- walking the DAG ------------------------------------------------------------------------ */
 
-/* Every walk keeps, for the call's duration, a map from node id to what it learnt about the node.
- * A hash map rather than an array indexed by id: its cost follows the nodes visited, not the
- * size of the pool, so many small walks over a large pool stay cheap. */
-typedef union idval {
-  xnode *node;
-  double num;
-  int32_t reg;
-} idval;
-
+/* The fallback of a walk that finds every table of the pool lent out (see walktab): a hash map,
+ * whose cost too follows the nodes visited. */
 typedef struct idmap {
   uint32_t *keys; /* id + 1; 0 is an empty slot */
   idval *vals;
@@ -659,6 +705,72 @@ static void idmap_free(idmap *m) {
   m->cap = m->count = 0;
 }
 
+/* What one walk knows: a table lent by the pool, or (t == NULL) a private map. */
+typedef struct memo {
+  xpool *p;
+  walktab *t;
+  idmap h;
+} memo;
+
+static void memo_open(memo *m, xpool *p) {
+  m->p = p;
+  m->t = NULL;
+  memset(&m->h, 0, sizeof m->h);
+  for (int i = 0; i < NWALKTAB; i++) {
+    walktab *t = &p->walk[i];
+    if (t->busy) continue;
+    t->busy = 1;
+    if (++t->epoch == 0) { /* wrapped: forget every stamp once */
+      if (t->cap) memset(t->stamp, 0, sizeof(uint32_t) * t->cap);
+      t->epoch = 1;
+    }
+    t->stack.n = 0;
+    m->t = t;
+    return;
+  }
+}
+
+static void memo_close(memo *m) {
+  if (m->t) m->t->busy = 0;
+  else idmap_free(&m->h);
+}
+
+static idval *memo_get(const memo *m, uint32_t id) {
+  const walktab *t = m->t;
+  if (!t) return idmap_get(&m->h, id);
+  return id < t->cap && t->stamp[id] == t->epoch ? &t->val[id] : NULL;
+}
+
+/* The entry of id, added (zeroed) when absent; *added tells which. Valid until the next put. */
+static idval *memo_put(memo *m, uint32_t id, int *added) {
+  walktab *t = m->t;
+  if (!t) return idmap_put(&m->h, id, added);
+  if (id >= t->cap) { /* nodes made during the walk have ids beyond the table */
+    uint32_t cap = t->cap ? t->cap : 1024;
+    while (cap <= id || cap < (uint32_t)m->p->count) cap *= 2;
+    t->stamp = xrealloc(t->stamp, sizeof(uint32_t) * cap);
+    t->val = xrealloc(t->val, sizeof(idval) * cap);
+    memset(t->stamp + t->cap, 0, sizeof(uint32_t) * (cap - t->cap));
+    t->cap = cap;
+  }
+  *added = t->stamp[id] != t->epoch;
+  if (*added) {
+    t->stamp[id] = t->epoch;
+    memset(&t->val[id], 0, sizeof(idval));
+  }
+  return &t->val[id];
+}
+
+/* Adds id to the set; true when it was not there yet. */
+static int memo_add(memo *m, uint32_t id) {
+  int added;
+  memo_put(m, id, &added);
+  return added;
+}
+
+/* An iterative walk's stack: the lent table's (kept between walks), or a private one. */
+static nodestack *memo_stack(memo *m, nodestack *own) { return m->t ? &m->t->stack : own; }
+
 /* True when some node reachable from e satisfies pred. Iterative, each node visited once. */
 static int dag_any(const xnode *e, int (*pred)(const xnode *)) {
   idmap seen = {0};
@@ -693,21 +805,22 @@ int x_is_const(const xnode *e) { return is_num(e) || !dag_any(e, not_const_leaf)
 int x_reads_time(const xnode *e) { return dag_any(e, time_leaf); }
 
 void x_foreach_var(xpool *p, xnode *e, void (*fn)(void *user, int var), void *user) {
-  (void)p;
-  idmap seen = {0};
-  VEC(const xnode *) stack = {0};
-  vec_push(stack, e);
-  idmap_add(&seen, e->id);
-  while (stack.n) {
-    const xnode *n = stack.v[--stack.n];
+  if (!e->vmask) return; /* reads no variable */
+  memo seen;
+  memo_open(&seen, p);
+  nodestack own = {0}, *stack = memo_stack(&seen, &own);
+  vec_push(*stack, e);
+  memo_add(&seen, e->id);
+  while (stack->n) {
+    const xnode *n = stack->v[--stack->n];
     if (n->kind == X_VAR) fn(user, n->var);   /* hash-consing: one node per variable */
     for (int i = n->nargs - 1; i >= 0; i--) { /* reversed: visit left to right */
       const xnode *c = n->args[i];
-      if (idmap_add(&seen, c->id)) vec_push(stack, c);
+      if (c->vmask && memo_add(&seen, c->id)) vec_push(*stack, c); /* no variable below: skip */
     }
   }
-  vec_free(stack);
-  idmap_free(&seen);
+  vec_free(own);
+  memo_close(&seen);
 }
 
 /* ---- derivatives ------------------------------------------------------------------------------ */
@@ -723,7 +836,8 @@ typedef struct dctx {
   const xenv *env;    /* D_TOTAL */
   int bad, bad_var;   /* D_TOTAL: a variable without derivative (or a circular definition) */
   VEC(int) expanding; /* D_TOTAL: definitions being expanded, to catch cycles */
-  idmap memo;         /* node id -> its derivative */
+  memo memo;          /* node id -> its derivative */
+  uint32_t vbit;      /* D_VAR: the variable's bit in xnode.vmask (0: no variable at all) */
   xnode *zero, *one;
 } dctx;
 
@@ -920,21 +1034,51 @@ static xnode *d_node(dctx *c, xnode *e) {
   }
 }
 
-/* Memoised by node id, so a DAG costs its number of distinct nodes. */
+static void consts(xpool *p) {
+  x_num(p, 0);
+  x_num(p, 1);
+}
+
+/* The partial derivative of e with respect to a variable that e does not read. Only the leaves
+ * of D_VAR look at the variable, and they all give zero here, so this is one node whatever the
+ * variable: the pool keeps it. (It is mostly 0, sometimes -0 or a node like if(c, -0, 0), which
+ * is why it is computed by the same rules rather than taken to be 0.) */
+static xnode *d_absent(xpool *p, xnode *e) {
+  if (!e->nargs) return p->num0; /* X_NUM, X_TIME, another X_VAR */
+  if (e->id < p->zd_cap && p->zd[e->id]) return p->zd[e->id];
+  dctx z = {.p = p, .mode = D_VAR, .var = -1, .vbit = 0, .zero = p->num0, .one = p->num1};
+  xnode *r = d_node(&z, e); /* its d() calls come back here: vbit 0 matches no node */
+  if (e->id >= p->zd_cap) {
+    uint32_t cap = p->zd_cap ? p->zd_cap : 1024;
+    while (cap <= e->id || cap < (uint32_t)p->count) cap *= 2;
+    p->zd = xrealloc(p->zd, sizeof(xnode *) * cap);
+    memset(p->zd + p->zd_cap, 0, sizeof(xnode *) * (cap - p->zd_cap));
+    p->zd_cap = cap;
+  }
+  p->zd[e->id] = r;
+  return r;
+}
+
+/* Memoised by node id, so a DAG costs its number of distinct nodes; with respect to one
+ * variable, the subexpressions that cannot read it are not walked. */
 static xnode *d(dctx *c, xnode *e) {
-  idval *known = idmap_get(&c->memo, e->id);
+  if (c->mode == D_VAR && !(e->vmask & c->vbit)) return d_absent(c->p, e);
+  idval *known = memo_get(&c->memo, e->id);
   if (known) return known->node;
   xnode *r = d_node(c, e);
   int added;
-  idmap_put(&c->memo, e->id, &added)->node = r;
+  memo_put(&c->memo, e->id, &added)->node = r;
   return r;
 }
 
 static xnode *differentiate(dctx *c, xnode *e) {
-  c->zero = x_num(c->p, 0);
-  c->one = x_num(c->p, 1);
+  consts(c->p);
+  c->zero = c->p->num0;
+  c->one = c->p->num1;
+  if (c->mode == D_VAR && !(e->vmask & c->vbit)) return d_absent(c->p, e);
+  memo_open(&c->memo, c->p);
   xnode *r = d(c, e);
-  idmap_free(&c->memo);
+  memo_close(&c->memo);
   vec_free(c->expanding);
   return r;
 }
@@ -945,11 +1089,11 @@ typedef struct sctx {
   xpool *p;
   xnode *(*map)(void *user, int var);
   void *user;
-  idmap memo;
+  memo memo;
 } sctx;
 
 static xnode *subst(sctx *c, xnode *e) {
-  idval *known = idmap_get(&c->memo, e->id);
+  idval *known = memo_get(&c->memo, e->id);
   if (known) return known->node;
   xnode *r = e;
   if (e->kind == X_VAR) {
@@ -972,19 +1116,20 @@ static xnode *subst(sctx *c, xnode *e) {
     if (a != args) free(a);
   }
   int added;
-  idmap_put(&c->memo, e->id, &added)->node = r;
+  memo_put(&c->memo, e->id, &added)->node = r;
   return r;
 }
 
 xnode *x_subst(xpool *p, xnode *e, xnode *(*map)(void *user, int var), void *user) {
-  sctx c = {p, map, user, {0}};
+  sctx c = {.p = p, .map = map, .user = user};
+  memo_open(&c.memo, p);
   xnode *r = subst(&c, e);
-  idmap_free(&c.memo);
+  memo_close(&c.memo);
   return r;
 }
 
 xnode *x_diff(xpool *p, xnode *e, int var) {
-  dctx c = {.p = p, .mode = D_VAR, .var = var};
+  dctx c = {.p = p, .mode = D_VAR, .var = var, .vbit = 1u << ((unsigned)var & 31u)};
   return differentiate(&c, e);
 }
 
@@ -1010,11 +1155,11 @@ xnode *x_ddt(xpool *p, xnode *e, const xenv *env, int *bad_var) {
 typedef struct evalctx {
   xpool *p;
   const xeval *ev;
-  idmap val; /* node id -> value */
+  memo val; /* node id -> value */
 } evalctx;
 
 static double eval_node(evalctx *c, const xnode *e) {
-  idval *known = idmap_get(&c->val, e->id);
+  idval *known = memo_get(&c->val, e->id);
   if (known) return known->num;
   const xeval *ev = c->ev;
   double r;
@@ -1043,15 +1188,16 @@ static double eval_node(evalctx *c, const xnode *e) {
     }
   }
   int added;
-  idmap_put(&c->val, e->id, &added)->num = r;
+  memo_put(&c->val, e->id, &added)->num = r;
   return r;
 }
 
 /* Shared nodes are evaluated once per call (a memo by id), so a DAG is not walked as a tree. */
 double x_eval(xpool *p, xnode *e, const xeval *ev) {
   evalctx c = {.p = p, .ev = ev};
+  memo_open(&c.val, p);
   double r = eval_node(&c, e);
-  idmap_free(&c.val);
+  memo_close(&c.val);
   return r;
 }
 
@@ -1084,7 +1230,7 @@ struct xprog {
 
 typedef struct compiler {
   xpool *p;
-  idmap reg; /* node id -> its register, once emitted */
+  memo reg; /* node id -> its register, once emitted */
   int nregs;
   VEC(xinsn) code;
   VEC(int32_t) args;
@@ -1094,17 +1240,18 @@ typedef struct compiler {
   VEC(int) ufn_src; /* pool index of each copied ufn */
   int *ufn_map;     /* pool ufn index -> program index, -1 */
   int max_args;
+  VEC(struct cframe { const xnode *e; int next; }) st; /* compile_root's stack, kept across roots */
 } compiler;
 
 /* Register of an emitted node, -1 when not emitted yet. */
 static int32_t reg_of(const compiler *k, const xnode *e) {
-  const idval *v = idmap_get(&k->reg, e->id);
+  const idval *v = memo_get(&k->reg, e->id);
   return v ? v->reg : -1;
 }
 
 static void emit(compiler *k, const xnode *e) {
   int r = k->nregs++, added;
-  idmap_put(&k->reg, e->id, &added)->reg = r;
+  memo_put(&k->reg, e->id, &added)->reg = r;
   if (e->kind == X_NUM) {
     vec_push(k->const_reg, r);
     vec_push(k->const_val, e->num);
@@ -1147,24 +1294,19 @@ static void emit(compiler *k, const xnode *e) {
 
 /* Iterative post-order walk from root: arguments are emitted before their user. */
 static void compile_root(compiler *k, const xnode *root) {
-  typedef struct {
-    const xnode *e;
-    int next;
-  } frame;
-  VEC(frame) st = {0};
   if (reg_of(k, root) >= 0) return;
-  vec_push(st, ((frame){root, 0}));
-  while (st.n) {
-    frame *f = &st.v[st.n - 1];
+  k->st.n = 0;
+  vec_push(k->st, ((struct cframe){root, 0}));
+  while (k->st.n) {
+    struct cframe *f = &k->st.v[k->st.n - 1];
     if (f->next < f->e->nargs) {
       const xnode *c = f->e->args[f->next++];
-      if (reg_of(k, c) < 0) vec_push(st, ((frame){c, 0}));
+      if (reg_of(k, c) < 0) vec_push(k->st, ((struct cframe){c, 0}));
     } else {
       emit(k, f->e);
-      st.n--;
+      k->st.n--;
     }
   }
-  vec_free(st);
 }
 
 /* Copies n elements of size sz into the program's arena. */
@@ -1177,6 +1319,7 @@ static void *prog_copy(xprog *g, const void *src, int n, size_t sz) {
 
 xprog *xprog_compile(xpool *p, int nout, xnode *const *outs) {
   compiler k = {.p = p, .max_args = 2};
+  memo_open(&k.reg, p);
   k.ufn_map = xmalloc((size_t)(p->ufns.n > 0 ? p->ufns.n : 1) * sizeof *k.ufn_map);
   for (int i = 0; i < p->ufns.n; i++) k.ufn_map[i] = -1;
   for (int i = 0; i < nout; i++) compile_root(&k, outs[i]);
@@ -1197,7 +1340,8 @@ xprog *xprog_compile(xpool *p, int nout, xnode *const *outs) {
   for (int i = 0; i < k.ufn_src.n; i++) ufn_copy(&g->mem, &g->ufns[i], p->ufns.v[k.ufn_src.v[i]]);
   g->scratch = arena_alloc(&g->mem, (size_t)k.max_args * sizeof(double));
 
-  idmap_free(&k.reg);
+  memo_close(&k.reg);
+  vec_free(k.st);
   free(k.ufn_map);
   vec_free(k.code);
   vec_free(k.args);

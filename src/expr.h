@@ -68,6 +68,9 @@ struct xnode {
   uint16_t nargs;
   uint32_t id;       /* creation index in the pool: unique, usable as a dense key */
   uint32_t hash;
+  /* Bit (var mod 32) of every variable the node reads: a node without bit b reads no variable
+   * v with v mod 32 == b, so walks that look for one variable skip it. Fits in the padding. */
+  uint32_t vmask;
   union {
     double num;      /* X_NUM */
     int var;         /* X_VAR */
