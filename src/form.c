@@ -466,11 +466,29 @@ static void add_partial(void *user, int var) {
   vec_push(*cv->ents, e);
 }
 
-static int entry_cmp(const void *a, const void *b) {
-  const entry *x = a, *y = b;
-  if (x->col != y->col) return x->col < y->col ? -1 : 1;
-  if (x->row != y->row) return x->row < y->row ? -1 : 1;
-  return x->deriv - y->deriv;
+/* Stable counting sort of src[0..m) into dst by one key in [0, nkeys): 0 deriv, 1 row, 2 col. */
+static void entry_count_sort(const entry *src, entry *dst, int m, int nkeys, int which, int *cnt) {
+  memset(cnt, 0, sizeof(int) * (size_t)(nkeys + 1));
+#define ENTRY_KEY(e) (which == 0 ? (e).deriv : which == 1 ? (e).row : (e).col)
+  for (int k = 0; k < m; k++) cnt[ENTRY_KEY(src[k]) + 1]++;
+  for (int i = 0; i < nkeys; i++) cnt[i + 1] += cnt[i];
+  for (int k = 0; k < m; k++) dst[cnt[ENTRY_KEY(src[k])]++] = src[k];
+#undef ENTRY_KEY
+}
+
+/* Orders the entries by column, then row, then deriv, in linear time: three stable passes from
+ * the least significant key. (No two entries share all three keys, so this is the one order.) */
+static void sort_entries(entvec *ents, int n) {
+  int m = ents->n;
+  if (m < 2) return;
+  entry *tmp = xmalloc(sizeof(entry) * (size_t)m);
+  int *cnt = xmalloc(sizeof(int) * (size_t)((n > 3 ? n : 3) + 1));
+  entry_count_sort(ents->v, tmp, m, 3, 0, cnt);
+  entry_count_sort(tmp, ents->v, m, n, 1, cnt);
+  entry_count_sort(ents->v, tmp, m, n, 2, cnt);
+  memcpy(ents->v, tmp, sizeof(entry) * (size_t)m);
+  free(cnt);
+  free(tmp);
 }
 
 static void build_pattern(builder *B, entvec *parts_out) {
@@ -487,7 +505,7 @@ static void build_pattern(builder *B, entvec *parts_out) {
     entry e = {i, i, 2, NULL};
     vec_push(ents, e);
   }
-  if (ents.n > 1) qsort(ents.v, (size_t)ents.n, sizeof(entry), entry_cmp);
+  sort_entries(&ents, n);
   s->colptr = xcalloc((size_t)n + 1, sizeof(int));
   s->rowind = xmalloc(sizeof(int) * (size_t)(ents.n ? ents.n : 1));
   s->diag_pos = xmalloc(sizeof(int) * (size_t)(n ? n : 1));
