@@ -735,24 +735,27 @@ static void memo_close(memo *m) {
   else idmap_free(&m->h);
 }
 
-static idval *memo_get(const memo *m, uint32_t id) {
+static inline idval *memo_get(const memo *m, uint32_t id) {
   const walktab *t = m->t;
   if (!t) return idmap_get(&m->h, id);
   return id < t->cap && t->stamp[id] == t->epoch ? &t->val[id] : NULL;
 }
 
+/* Room for id (nodes made during the walk have ids beyond the table). */
+static void walktab_grow(walktab *t, uint32_t id, uint32_t count) {
+  uint32_t cap = t->cap ? t->cap : 1024;
+  while (cap <= id || cap < count) cap *= 2;
+  t->stamp = xrealloc(t->stamp, sizeof(uint32_t) * cap);
+  t->val = xrealloc(t->val, sizeof(idval) * cap);
+  memset(t->stamp + t->cap, 0, sizeof(uint32_t) * (cap - t->cap));
+  t->cap = cap;
+}
+
 /* The entry of id, added (zeroed) when absent; *added tells which. Valid until the next put. */
-static idval *memo_put(memo *m, uint32_t id, int *added) {
+static inline idval *memo_put(memo *m, uint32_t id, int *added) {
   walktab *t = m->t;
   if (!t) return idmap_put(&m->h, id, added);
-  if (id >= t->cap) { /* nodes made during the walk have ids beyond the table */
-    uint32_t cap = t->cap ? t->cap : 1024;
-    while (cap <= id || cap < (uint32_t)m->p->count) cap *= 2;
-    t->stamp = xrealloc(t->stamp, sizeof(uint32_t) * cap);
-    t->val = xrealloc(t->val, sizeof(idval) * cap);
-    memset(t->stamp + t->cap, 0, sizeof(uint32_t) * (cap - t->cap));
-    t->cap = cap;
-  }
+  if (id >= t->cap) walktab_grow(t, id, (uint32_t)m->p->count);
   *added = t->stamp[id] != t->epoch;
   if (*added) {
     t->stamp[id] = t->epoch;
@@ -762,7 +765,7 @@ static idval *memo_put(memo *m, uint32_t id, int *added) {
 }
 
 /* Adds id to the set; true when it was not there yet. */
-static int memo_add(memo *m, uint32_t id) {
+static inline int memo_add(memo *m, uint32_t id) {
   int added;
   memo_put(m, id, &added);
   return added;
@@ -1062,7 +1065,10 @@ static xnode *d_absent(xpool *p, xnode *e) {
 /* Memoised by node id, so a DAG costs its number of distinct nodes; with respect to one
  * variable, the subexpressions that cannot read it are not walked. */
 static xnode *d(dctx *c, xnode *e) {
-  if (c->mode == D_VAR && !(e->vmask & c->vbit)) return d_absent(c->p, e);
+  if (c->mode == D_VAR) {
+    if (!(e->vmask & c->vbit)) return d_absent(c->p, e);
+    if (e->kind == X_VAR) return e->var == c->var ? c->one : c->zero; /* as d_node, no memo needed */
+  }
   idval *known = memo_get(&c->memo, e->id);
   if (known) return known->node;
   xnode *r = d_node(c, e);
@@ -1216,11 +1222,11 @@ typedef struct xinsn {
 
 struct xprog {
   arena mem;
-  xinsn *code;
+  xinsn *code;   /* owned (malloc): the compiler's buffer, handed over rather than copied */
   int ncode;
   double *regs;
   int nregs;
-  int32_t *args; /* X_FN argument registers */
+  int32_t *args; /* X_FN argument registers; owned (malloc) like code */
   int32_t *outs; /* register of each output */
   int nout;
   xufn *ufns;           /* copies, so the pool may go */
@@ -1317,28 +1323,63 @@ static void *prog_copy(xprog *g, const void *src, int n, size_t sz) {
   return d;
 }
 
-xprog *xprog_compile(xpool *p, int nout, xnode *const *outs) {
+/* How far the compiler had got: the program of the roots compiled so far. */
+typedef struct cmark {
+  int ncode, nargs, nregs, nconst, ndelays, nufns, max_args;
+} cmark;
+
+static cmark compiler_mark(const compiler *k) {
+  cmark m = {k->code.n, k->args.n, k->nregs, k->const_reg.n, k->delays.n, k->ufn_src.n, k->max_args};
+  return m;
+}
+
+/* The program of outs[0..nout), all compiled by the time of mark m. With take, the compiler's
+ * code and argument buffers are handed over (the compiler is done with them); else copied. */
+static xprog *make_prog(compiler *k, const cmark *m, int nout, xnode *const *outs, int take) {
+  xpool *p = k->p;
+  xprog *g = xcalloc(1, sizeof *g);
+  arena_init(&g->mem);
+  g->ncode = m->ncode;
+  if (take) {
+    g->code = m->ncode ? xrealloc(k->code.v, sizeof(xinsn) * (size_t)m->ncode) : NULL;
+    g->args = m->nargs ? xrealloc(k->args.v, sizeof(int32_t) * (size_t)m->nargs) : NULL;
+    if (!m->ncode) free(k->code.v);
+    if (!m->nargs) free(k->args.v);
+    k->code.v = NULL;
+    k->args.v = NULL;
+    k->code.n = k->code.cap = k->args.n = k->args.cap = 0;
+  } else {
+    g->code = m->ncode ? xmalloc(sizeof(xinsn) * (size_t)m->ncode) : NULL;
+    g->args = m->nargs ? xmalloc(sizeof(int32_t) * (size_t)m->nargs) : NULL;
+    if (m->ncode) memcpy(g->code, k->code.v, sizeof(xinsn) * (size_t)m->ncode);
+    if (m->nargs) memcpy(g->args, k->args.v, sizeof(int32_t) * (size_t)m->nargs);
+  }
+  g->delays = prog_copy(g, k->delays.v, m->ndelays, sizeof(const xnode *));
+  g->nregs = m->nregs;
+  g->regs = arena_alloc(&g->mem, (size_t)(m->nregs > 0 ? m->nregs : 1) * sizeof(double));
+  for (int i = 0; i < m->nconst; i++) g->regs[k->const_reg.v[i]] = k->const_val.v[i];
+  g->nout = nout;
+  g->outs = arena_alloc(&g->mem, (size_t)(nout > 0 ? nout : 1) * sizeof(int32_t));
+  for (int i = 0; i < nout; i++) g->outs[i] = reg_of(k, outs[i]);
+  g->ufns = arena_alloc(&g->mem, (size_t)(m->nufns > 0 ? m->nufns : 1) * sizeof(xufn));
+  for (int i = 0; i < m->nufns; i++) ufn_copy(&g->mem, &g->ufns[i], p->ufns.v[k->ufn_src.v[i]]);
+  g->scratch = arena_alloc(&g->mem, (size_t)m->max_args * sizeof(double));
+  return g;
+}
+
+xprog *xprog_compile_split(xpool *p, int nout, xnode *const *outs, int nfirst, xprog **first) {
   compiler k = {.p = p, .max_args = 2};
   memo_open(&k.reg, p);
   k.ufn_map = xmalloc((size_t)(p->ufns.n > 0 ? p->ufns.n : 1) * sizeof *k.ufn_map);
   for (int i = 0; i < p->ufns.n; i++) k.ufn_map[i] = -1;
-  for (int i = 0; i < nout; i++) compile_root(&k, outs[i]);
-
-  xprog *g = xcalloc(1, sizeof *g);
-  arena_init(&g->mem);
-  g->ncode = k.code.n;
-  g->code = prog_copy(g, k.code.v, k.code.n, sizeof(xinsn));
-  g->args = prog_copy(g, k.args.v, k.args.n, sizeof(int32_t));
-  g->delays = prog_copy(g, k.delays.v, k.delays.n, sizeof(const xnode *));
-  g->nregs = k.nregs;
-  g->regs = arena_alloc(&g->mem, (size_t)(k.nregs > 0 ? k.nregs : 1) * sizeof(double));
-  for (int i = 0; i < k.const_reg.n; i++) g->regs[k.const_reg.v[i]] = k.const_val.v[i];
-  g->nout = nout;
-  g->outs = arena_alloc(&g->mem, (size_t)(nout > 0 ? nout : 1) * sizeof(int32_t));
-  for (int i = 0; i < nout; i++) g->outs[i] = reg_of(&k, outs[i]);
-  g->ufns = arena_alloc(&g->mem, (size_t)(k.ufn_src.n > 0 ? k.ufn_src.n : 1) * sizeof(xufn));
-  for (int i = 0; i < k.ufn_src.n; i++) ufn_copy(&g->mem, &g->ufns[i], p->ufns.v[k.ufn_src.v[i]]);
-  g->scratch = arena_alloc(&g->mem, (size_t)k.max_args * sizeof(double));
+  if (!first) nfirst = 0;
+  for (int i = 0; i < nfirst; i++) compile_root(&k, outs[i]);
+  /* compiling the first roots alone would have stopped here, with this very code and registers */
+  cmark at = compiler_mark(&k);
+  if (first) *first = make_prog(&k, &at, nfirst, outs, 0);
+  for (int i = nfirst; i < nout; i++) compile_root(&k, outs[i]);
+  cmark end = compiler_mark(&k);
+  xprog *g = make_prog(&k, &end, nout, outs, 1);
 
   memo_close(&k.reg);
   vec_free(k.st);
@@ -1352,8 +1393,12 @@ xprog *xprog_compile(xpool *p, int nout, xnode *const *outs) {
   return g;
 }
 
+xprog *xprog_compile(xpool *p, int nout, xnode *const *outs) { return xprog_compile_split(p, nout, outs, 0, NULL); }
+
 void xprog_free(xprog *g) {
   if (!g) return;
+  free(g->code);
+  free(g->args);
   arena_free(&g->mem);
   free(g);
 }

@@ -184,6 +184,10 @@ typedef struct xprog xprog;
  * The program keeps what it needs; the pool may be freed afterwards... except for delay,
  * whose x argument is handed back to the xeval callback (keep the pool while evaluating). */
 xprog *xprog_compile(xpool *p, int nout, xnode *const *outs);
+/* The same for outs[0..nout), and in *first the program of outs[0..nfirst) alone, from one
+ * compilation: that program is the start of the whole one (same instructions, same registers),
+ * so both compute the first outputs alike to the bit. */
+xprog *xprog_compile_split(xpool *p, int nout, xnode *const *outs, int nfirst, xprog **first);
 void xprog_free(xprog *g);
 /* Writes the nout values to out. Allocates nothing. */
 void xprog_eval(xprog *g, const xeval *ev, double *out);

@@ -791,8 +791,7 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
       outs[n + k] = parts.v[k].x;
       if (parts.v[k].x->kind != X_NUM) s->linear = 0;
     }
-    s->prog = xprog_compile(B.p, n + parts.n, outs);
-    s->prog_res = xprog_compile(B.p, n, outs);
+    s->prog = xprog_compile_split(B.p, n + parts.n, outs, n, &s->prog_res);
     free(outs);
   }
   vec_free(parts);
