@@ -1799,6 +1799,12 @@ void model_free(mp_model *m) {
   free(m);
 }
 
+/* prefix then name: what sb_printf("%s%s") would write, without formatting */
+static void put2(strbuf *sb, const char *prefix, const char *name) {
+  sb_puts(sb, prefix);
+  sb_puts(sb, name);
+}
+
 void model_var_name(const mp_model *m, int var, strbuf *sb) {
   if (var < 0 || var >= m->vars.n) {
     sb_printf(sb, "x%d", var);
@@ -1807,15 +1813,15 @@ void model_var_name(const mp_model *m, int var, strbuf *sb) {
   const m_var *v = &m->vars.v[var];
   switch (v->kind) {
     case MV_NODE_V: sb_puts(sb, m->nodes.v[v->index].name); break;
-    case MV_NODE_VD: sb_printf(sb, "VD.%s", m->nodes.v[v->index].name); break;
-    case MV_ELEM_I: sb_printf(sb, "I.%s", m->elems.v[v->index].name); break;
-    case MV_ELEM_ID: sb_printf(sb, "ID.%s", m->elems.v[v->index].name); break;
-    case MV_ELEM_I2: sb_printf(sb, "I2.%s", m->elems.v[v->index].name); break;
-    case MV_ELEM_ID2: sb_printf(sb, "ID2.%s", m->elems.v[v->index].name); break;
+    case MV_NODE_VD: put2(sb, "VD.", m->nodes.v[v->index].name); break;
+    case MV_ELEM_I: put2(sb, "I.", m->elems.v[v->index].name); break;
+    case MV_ELEM_ID: put2(sb, "ID.", m->elems.v[v->index].name); break;
+    case MV_ELEM_I2: put2(sb, "I2.", m->elems.v[v->index].name); break;
+    case MV_ELEM_ID2: put2(sb, "ID2.", m->elems.v[v->index].name); break;
     case MV_SIGNAL: sb_puts(sb, m->signals.v[v->index].name); break;
-    case MV_SIGNAL_D: sb_printf(sb, "VD.%s", m->signals.v[v->index].name); break;
+    case MV_SIGNAL_D: put2(sb, "VD.", m->signals.v[v->index].name); break;
     case MV_SYSVAR: sb_puts(sb, m->sysvars.v[v->index].name); break;
-    case MV_SYSVAR_D: sb_printf(sb, "VD.%s", m->sysvars.v[v->index].name); break;
+    case MV_SYSVAR_D: put2(sb, "VD.", m->sysvars.v[v->index].name); break;
     case MV_DEF: sb_puts(sb, m->defs.v[v->index].name); break;
   }
 }
