@@ -25,6 +25,7 @@
 #include "analysis.h"
 #include "bdf.h"
 #include "plot.h"
+#include "slide.h"
 
 /* ---- items -------------------------------------------------------------------------------------- */
 
@@ -306,6 +307,7 @@ typedef struct tctx {
   double delta;          /* how far before/after a breakpoint its limits are evaluated */
   double left_t;         /* a residual at exactly this time is the left limit */
   double *r;
+  linsolve *ls;          /* the sparse LU of s (another one while a sliding mode is followed) */
 } tctx;
 
 static double eval_time(const tctx *c, double t) { return t == c->left_t ? t - c->delta : t; }
@@ -323,12 +325,12 @@ static int cb_setup(void *user, double t, const double *x, const double *xd, dou
   else
     form_eval(c->s, eval_time(c, t), x, xd, cj, c->r, 1, NULL);
   int bad;
-  return ls_factor(c->run->ls, c->s->jac, &bad);
+  return ls_factor(c->ls, c->s->jac, &bad);
 }
 
 static int cb_solve(void *user, double *b) {
   tctx *c = user;
-  ls_solve(c->run->ls, b);
+  ls_solve(c->ls, b);
   for (int i = 0; i < c->n; i++)
     if (!isfinite(b[i])) return 1;
   return 0;
@@ -351,9 +353,9 @@ static int euler_step(tctx *c, double t, double h, const double *x0, double *y, 
     if (form_eval(s, t + h, x, y, 1 / h, r, 1, &bad)) break;
     st->newton_iters++;
     st->factorizations++;
-    if (ls_factor(c->run->ls, s->jac, &singular)) break;
+    if (ls_factor(c->ls, s->jac, &singular)) break;
     singular = -2;
-    ls_solve(c->run->ls, r);
+    ls_solve(c->ls, r);
     double w = 0;
     for (int i = 0; i < n; i++) {
       y[i] -= r[i] / h;
@@ -497,7 +499,7 @@ static double now_s(void) {
  * polynomial to 1e-12 of the run, the step is cut there and the integration restarts. */
 typedef struct events {
   item_prog *prog;
-  int n;
+  int n;                 /* modes; slot n of the mode vectors watches a sliding mode's sigma */
   double *at_start;      /* modes at the start of the current step (right limits after events) */
   double *probe;
   double *xs, *xds;
@@ -506,7 +508,22 @@ typedef struct events {
   unsigned char *held;   /* mode held: its changes are not located until it is stable */
   unsigned char *warned;
   double tol;
+  /* while a sliding mode is followed: the modes that jump with its switching function (their
+   * values there mean nothing: masked), its augmented system and whether sigma is free */
+  const unsigned char *masked;
+  unsigned char *nomask;
+  slide_sys *sl;
+  int sliding;
 } events;
+
+/* Slot n of the modes: 0 while the sliding value sigma is inside [-1, 1] (or no sliding mode is
+ * followed), +-1 beyond either end: the equivalent value would exceed what the branches give,
+ * and the solution leaves the surface on that side. */
+static double ev_slide_slot(const events *E, const double *x) {
+  if (!E->sl || !E->sliding) return 0;
+  double sg = x[E->sl->a->n - 1];
+  return sg > 1 ? 1 : sg < -1 ? -1 : 0;
+}
 
 /* Modes come from the residuals, which read only unknowns and their derivatives: no output
  * definitions to evaluate first. */
@@ -515,12 +532,13 @@ static void ev_modes(mp_system *s, events *E, double t, const double *x, const d
   s->vals[s->src_var] = 1;
   xeval ev = {s->vals, t, s->delay, s->delay_user};
   xprog_eval(E->prog->prog, &ev, out);
+  out[E->n] = ev_slide_slot(E, x);
 }
 
 /* The modes at t inside the last step, interpolating only the unknowns they read. */
 static void ev_modes_at(mp_system *s, events *E, const bdf *b, double t, double *out) {
   const item_prog *ip = E->prog;
-  if (ip->nread < 0) {
+  if (ip->nread < 0 || (E->sl && E->sliding)) { /* sliding: the slot reads sigma too */
     bdf_interp(b, t, E->xs, E->xds);
     ev_modes(s, E, t, E->xs, E->xds, out);
     return;
@@ -534,12 +552,14 @@ static void ev_modes_at(mp_system *s, events *E, const bdf *b, double t, double 
   s->vals[s->src_var] = 1;
   xeval ev = {s->vals, t, s->delay, s->delay_user};
   xprog_eval(ip->prog, &ev, out);
+  out[E->n] = 0; /* not sliding: ev_slide_slot */
 }
 
-/* The first mode that is not held and differs between a and b, or -1. */
+/* The first mode that is neither held nor masked and differs between a and b (n: the sliding
+ * slot), or -1. */
 static int ev_differs(const events *E, const double *a, const double *b) {
-  for (int k = 0; k < E->n; k++)
-    if (!E->held[k] && a[k] != b[k] && !(isnan(a[k]) && isnan(b[k]))) return k;
+  for (int k = 0; k <= E->n; k++)
+    if (!E->held[k] && !E->masked[k] && a[k] != b[k] && !(isnan(a[k]) && isnan(b[k]))) return k;
   return -1;
 }
 
@@ -572,15 +592,17 @@ static int ev_locate(mp_system *s, events *E, const bdf *b, double ta, double tb
 
 /* After an event: the modes of the right limit, and the chattering guard. Returns the index
  * of a mode that has just been put on hold (to warn about), or -1. */
-static int ev_restart(mp_system *s, events *E, double te, const double *xc, const double *y, double h, double T) {
+static int ev_restart(mp_system *s, events *E, int na, double te, const double *xc, const double *y, double h,
+                      double T) {
   double *prev = E->probe;
-  memcpy(prev, E->at_start, sizeof(double) * (size_t)E->n);
-  /* a hair after the event, on the integration's own path: the new branch */
-  for (int i = 0; i < s->n; i++) E->xs[i] = xc[i] + h * y[i];
+  memcpy(prev, E->at_start, sizeof(double) * (size_t)(E->n + 1));
+  /* a hair after the event, on the integration's own path: the new branch (na unknowns: those of
+   * the system integrated, an augmented one while sliding) */
+  for (int i = 0; i < na; i++) E->xs[i] = xc[i] + h * y[i];
   ev_modes(s, E, te + h, E->xs, y, E->at_start);
   int newly_held = -1;
   for (int k = 0; k < E->n; k++) {
-    if (E->at_start[k] == prev[k]) continue;
+    if (E->at_start[k] == prev[k] || E->masked[k]) continue;
     if (!(te - E->window_t[k] <= 1e-9 * T)) {
       E->window_t[k] = te;
       E->window_n[k] = 0;
@@ -628,7 +650,7 @@ static int ev_predict(mp_system *s, events *E, const bdf *b, double t, double h,
 static void ev_accept(mp_system *s, events *E, const bdf *b, double ta, double tb) {
   ev_modes_at(s, E, b, tb, E->probe);
   for (int k = 0; k < E->n; k++) {
-    if (!E->held[k]) continue;
+    if (!E->held[k] || E->masked[k]) continue;
     int stable = E->probe[k] == E->at_start[k];
     for (int j = 1; j <= 3 && stable; j++) {
       bdf_interp(b, ta + (tb - ta) * j / 4, E->xs, E->xds);
@@ -637,7 +659,7 @@ static void ev_accept(mp_system *s, events *E, const bdf *b, double ta, double t
     }
     if (stable) E->held[k] = 0;
   }
-  memcpy(E->at_start, E->probe, sizeof(double) * (size_t)E->n);
+  memcpy(E->at_start, E->probe, sizeof(double) * (size_t)(E->n + 1));
 }
 
 /* ---- the history, for delay(x, tau) -------------------------------------------------------------- */
@@ -786,6 +808,155 @@ static void four_finish(const fourier *F, mp_table *four) {
   free(amp);
 }
 
+/* ---- sliding modes (slide.h) ------------------------------------------------------------------------ */
+
+/* What the run follows: the original system, a sliding mode (the augmented system with sigma
+ * free and g = 0), or the augmented system with sigma held at +-1 right after leaving the
+ * surface, until g is on that side (then the original system takes over). */
+enum { SL_NONE, SL_SLIDE, SL_FORCED };
+
+typedef struct slide_ent {
+  xnode *g;
+  slide_sys *sys;       /* NULL: the model's expressions do not jump with g (nothing to slide on) */
+  bdf *b;               /* its integrator */
+  unsigned char *mask;  /* per mode slot (n + 1): the mode jumps with the sign of g */
+  unsigned char *errmask; /* the unknowns in the local error test: the states, and sigma */
+  char *text;           /* the discontinuous expression as written, for messages */
+  int warned, nends;
+} slide_ent;
+
+typedef struct slider {
+  VEC(slide_ent) ents;
+  int cur;              /* the entry followed, -1 when none */
+  int state;
+  double side;          /* SL_FORCED: the branch held (sigma = side) */
+} slider;
+
+/* The entry of the switching function of mode k, built on first use; -1 when the mode cannot
+ * slide. */
+static int slider_get(slider *SL, mp_system *s, events *E, const scanner *S, int k, tctx *c, const bdf_opts *bo) {
+  xpool *p = s->pool;
+  xnode *g = slide_switching_fn(p, S->modes.v[k]);
+  if (!g) return -1;
+  for (int i = 0; i < SL->ents.n; i++)
+    if (SL->ents.v[i].g == g) return SL->ents.v[i].sys ? i : -1;
+  slide_ent e;
+  memset(&e, 0, sizeof e);
+  e.g = g;
+  e.sys = slide_build(s, g);
+  strbuf sb = {0};
+  x_print(p, S->mode_src.v[k], &sb, model_xname, (void *)s->m);
+  e.text = sb_take(&sb);
+  if (e.sys) {
+    mp_system *a = e.sys->a;
+    /* sigma takes part in the error test: it is algebraic (index 2 when g is a state), but it is
+     * what the friction force or relay output shows while the states sit still, and its
+     * interpolant between steps must be as good as the states' */
+    e.errmask = xmalloc((size_t)a->n);
+    memcpy(e.errmask, a->differential, (size_t)a->n);
+    e.errmask[a->n - 1] = 1;
+    bdf_problem bp = {a->n, c, cb_residual, cb_setup, cb_solve, e.errmask};
+    e.b = bdf_new(&bp, bo);
+    e.mask = xcalloc((size_t)E->n + 1, 1);
+    int nmemo = xpool_count(p);
+    xnode **memo = xcalloc((size_t)nmemo + 1, sizeof(xnode *));
+    xnode *sigma = x_var(p, a->unk_var[a->n - 1]);
+    for (int j = 0; j < E->n; j++) e.mask[j] = slide_subst(p, S->modes.v[j], g, sigma, memo, nmemo) != S->modes.v[j];
+    free(memo);
+  }
+  vec_push(SL->ents, e);
+  return e.sys ? SL->ents.n - 1 : -1;
+}
+
+static void slider_use(slider *SL, int i, int state, double side, tctx *c, events *E, const mp_system *s) {
+  slide_ent *e = &SL->ents.v[i];
+  mp_system *a = e->sys->a;
+  a->vals[e->sys->var_w] = state == SL_SLIDE ? 1 : 0;
+  a->vals[e->sys->var_sb] = side;
+  a->delay = s->delay;
+  a->delay_user = s->delay_user;
+  c->s = a;
+  c->n = a->n;
+  c->ls = e->sys->ls;
+  E->sl = e->sys;
+  E->sliding = state == SL_SLIDE;
+  E->masked = e->mask;
+  SL->cur = i;
+  SL->state = state;
+  SL->side = side;
+}
+
+static void slider_off(slider *SL, tctx *c, events *E, mp_system *s, linsolve *ls) {
+  c->s = s;
+  c->n = s->n;
+  c->ls = ls;
+  E->sl = NULL;
+  E->sliding = 0;
+  E->masked = E->nomask;
+  SL->cur = -1;
+  SL->state = SL_NONE;
+}
+
+/* Enters a sliding mode on the switching function of mode k at time t from x0 (n + 1 long; the
+ * first n are the solution): consistent values of the sliding system into xc, y. Returns the
+ * entry, or -1 with *why (and the sliding system left) when it cannot be followed. */
+static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system *s, events *E, const scanner *S,
+                        int k, tctx *c, const bdf_opts *bo, double t, double h, double *x0, double *xc, double *y,
+                        double rtol, double atol, mp_stats *st, const char **why, double *sig) {
+  int ei = slider_get(SL, s, E, S, k, c, bo);
+  if (ei < 0) {
+    *why = "the expression is not one whose two branches can be combined";
+    return -1;
+  }
+  int n = s->n;
+  slider_use(SL, ei, SL_SLIDE, 0, c, E, s);
+  x0[n] = 0;
+  char *m2 = NULL;
+  int rc = consistent(c, t, h, x0, xc, y, NULL, rtol, atol, st, &m2);
+  free(m2);
+  if (rc || !(fabs(xc[n]) <= 1 + 1e-6)) {
+    *why = rc ? "the sliding system has no consistent values either" : "its equivalent value lies outside [-1, 1]";
+    *sig = rc ? NAN : xc[n];
+    slider_off(SL, c, E, s, run->ls);
+    return -1;
+  }
+  slide_ent *e = &SL->ents.v[ei];
+  if (!e->warned && !run->quiet) {
+    strbuf gs = {0};
+    x_print(s->pool, e->g, &gs, model_xname, (void *)s->m);
+    mp_loc none = {NULL, 0, 0};
+    diag_warning(run->d, none, "section %d: sliding mode from time %.10g: '%s' has no consistent branch on either side "
+                 "of %s = 0 (the dynamics push the solution back from both sides); the run follows the surface "
+                 "with its equivalent (Filippov) value", sec->index, t, e->text, sb_str(&gs));
+    sb_free(&gs);
+  }
+  e->warned = 1;
+  return ei;
+}
+
+/* The rate of sigma at the start of a sliding phase. consistent() gives algebraic unknowns no
+ * derivative, but sigma is in the error test, and a start that assumes it constant fails the
+ * test until the step is tiny; an implicit Euler step of 1000 h from the consistent values gives
+ * its slope to a few digits, all the predictor needs. */
+static void slider_rate(tctx *c, double t, double h, const double *xc, double *y, double rtol, double atol,
+                        mp_stats *st) {
+  int na = c->n;
+  double *y2 = xmalloc(sizeof(double) * (size_t)(na + 1));
+  char *m2 = NULL;
+  if (!euler_step(c, t, 1e3 * h, xc, y2, rtol, atol, st, &m2)) y[na - 1] = y2[na - 1];
+  free(m2);
+  free(y2);
+}
+
+/* The note that a sliding mode ended (the first five times per switching function). */
+static void slider_note_end(slider *SL, mp_run *run, const m_section *sec, double t, double side) {
+  slide_ent *e = &SL->ents.v[SL->cur];
+  if (run->quiet || ++e->nends > 5) return;
+  mp_loc none = {NULL, 0, 0};
+  diag_note(run->d, none, "section %d: the sliding mode on '%s' ends at time %.10g (its equivalent value reached %g)%s",
+            sec->index, e->text, t, side, e->nends == 5 ? "; further ends of it are not noted" : "");
+}
+
 int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, item_prog *fip, mp_table *four) {
   double wall0 = now_s();
   mp_system *s = run->s;
@@ -795,16 +966,20 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   double atol = sec->opt_set[OPT_ATOL] ? sec->opt[OPT_ATOL] : run->atol > 0 ? run->atol : 1e-9;
   long maxsteps = sec->opt_set[OPT_MAXSTEPS] ? (long)sec->opt[OPT_MAXSTEPS] : 10000000L;
   mp_stats *st = &tab->stats;
-  tctx c = {run, s, n, fmax(1e-13 * T, 8e-16 * fmax(fabs(t0), fabs(tf))), NAN, NULL};
+  tctx c = {run, s, n, fmax(1e-13 * T, 8e-16 * fmax(fabs(t0), fabs(tf))), NAN, NULL, run->ls};
   form_lin_prepare(s); /* a linear system evaluates its residual as a sparse product */
-  c.r = xcalloc((size_t)n + 1, sizeof(double));
-  double *x0 = xcalloc((size_t)n + 1, sizeof(double)), *xc = xcalloc((size_t)n + 1, sizeof(double));
-  double *y = xcalloc((size_t)n + 1, sizeof(double)), *xi = xcalloc((size_t)n + 1, sizeof(double));
-  double *xdi = xcalloc((size_t)n + 1, sizeof(double)), *row = xcalloc((size_t)(2 * ip->n) + 2, sizeof(double));
+  c.r = xcalloc((size_t)n + 2, sizeof(double));
+  /* n + 1 unknowns while a sliding mode is followed (the first n are the original ones) */
+  double *x0 = xcalloc((size_t)n + 2, sizeof(double)), *xc = xcalloc((size_t)n + 2, sizeof(double));
+  double *y = xcalloc((size_t)n + 2, sizeof(double)), *xi = xcalloc((size_t)n + 2, sizeof(double));
+  double *xdi = xcalloc((size_t)n + 2, sizeof(double)), *row = xcalloc((size_t)(2 * ip->n) + 2, sizeof(double));
   unsigned char *given = xcalloc((size_t)n + 1, 1), *jumped = xcalloc((size_t)n + 1, 1);
   char *msg = NULL;
   int status = 0;
-  bdf *b = NULL;
+  bdf *b = NULL, *b_main = NULL;
+  slider SL;
+  memset(&SL, 0, sizeof SL);
+  SL.cur = -1;
   item_prog *modes = NULL;
   events EV;
   memset(&EV, 0, sizeof EV);
@@ -883,15 +1058,17 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     free(mi);
     EV.prog = modes;
     EV.n = modes->n;
-    EV.at_start = xcalloc((size_t)EV.n, sizeof(double));
-    EV.probe = xcalloc((size_t)EV.n, sizeof(double));
-    EV.xs = xcalloc((size_t)n + 1, sizeof(double));
-    EV.xds = xcalloc((size_t)n + 1, sizeof(double));
-    EV.window_t = xcalloc((size_t)EV.n, sizeof(double));
+    EV.at_start = xcalloc((size_t)EV.n + 1, sizeof(double));
+    EV.probe = xcalloc((size_t)EV.n + 1, sizeof(double));
+    EV.xs = xcalloc((size_t)n + 2, sizeof(double));
+    EV.xds = xcalloc((size_t)n + 2, sizeof(double));
+    EV.window_t = xcalloc((size_t)EV.n + 1, sizeof(double));
     for (int k = 0; k < EV.n; k++) EV.window_t[k] = -INFINITY;
-    EV.window_n = xcalloc((size_t)EV.n, sizeof(int));
-    EV.held = xcalloc((size_t)EV.n, 1);
-    EV.warned = xcalloc((size_t)EV.n, 1);
+    EV.window_n = xcalloc((size_t)EV.n + 1, sizeof(int));
+    EV.held = xcalloc((size_t)EV.n + 1, 1);
+    EV.warned = xcalloc((size_t)EV.n + 1, 1);
+    EV.nomask = xcalloc((size_t)EV.n + 1, 1);
+    EV.masked = EV.nomask;
     EV.tol = 1e-12 * T;
   }
 
@@ -915,7 +1092,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   bdf_opts bo = {rtol, atol, sec->opt_set[OPT_HMAX] ? sec->opt[OPT_HMAX] : T / 10,
                  sec->opt_set[OPT_HMIN] ? sec->opt[OPT_HMIN] : 1e-14 * T, sec->opt_set[OPT_H0] ? sec->opt[OPT_H0] : 0,
                  sec->opt_set[OPT_MAXORD] ? (int)sec->opt[OPT_MAXORD] : 5};
-  b = bdf_new(&bp, &bo);
+  b = b_main = bdf_new(&bp, &bo);
   bdf_init(b, t0, xc, y, 0);
   if (H.s) {
     H.b = b;
@@ -963,6 +1140,39 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (hlast > 0) hbefore = hlast;
     if (trace) fprintf(stderr, "trace: step %.12g -> %.12g (tstop %.12g) rc %d order %d%s\n", tprev, t, tstop, rc,
                        bdf_get_stats(b)->order, forced ? " event predicted" : "");
+    if (rc < 0 && modes && SL.state == SL_NONE) {
+      /* a start exactly on a sliding surface (a block at rest under a force below its friction):
+       * no step gets past it on either branch; slide on a switching function that is zero here */
+      double ta = bdf_t(b);
+      memcpy(x0, bdf_x(b), sizeof(double) * (size_t)n);
+      memcpy(xdi, bdf_xd(b), sizeof(double) * (size_t)n);
+      form_set(s, ta, x0, xdi);
+      xeval ev = {s->vals, ta, s->delay, s->delay_user};
+      int ei = -1;
+      for (int k = 0; k < EV.n && ei < 0; k++) {
+        xnode *g = slide_switching_fn(s->pool, S.modes.v[k]);
+        if (!g || !(fabs(x_eval(s->pool, g, &ev)) <= atol)) continue;
+        const char *why = NULL;
+        double sig = NAN;
+        ei = slider_enter(&SL, run, sec, s, &EV, &S, k, &c, &bo, ta, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
+        form_set(s, ta, x0, xdi);
+      }
+      if (ei >= 0) {
+        b = SL.ents.v[ei].b;
+        if (H.s) H.b = b;
+        slider_rate(&c, ta, h_init, xc, y, rtol, atol, st);
+        double hre = fmax(1e-3 * hbefore, 1e-9 * T);
+        if (hre > 1e-2 * T) hre = 1e-2 * T;
+        bdf_init(b, ta, xc, y, hbefore > 0 ? hre : 0);
+        st->events++;
+        vec_push(tab->event_times, ta);
+        for (int i = 0; i < c.n; i++) EV.xs[i] = xc[i] + h_init * y[i];
+        ev_modes(s, &EV, ta + h_init, EV.xs, y, EV.at_start);
+        t = ta;
+        hlast = 0;
+        continue;
+      }
+    }
     if (rc < 0) {
       strbuf sb = {0};
       sb_printf(&sb, "the transient stopped at time %.10g: %s", bdf_t(b), bdf_reason(rc));
@@ -1010,6 +1220,49 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (!event) {
       if (modes) ev_accept(s, &EV, b, tprev, t);
       if (H.s) hist_add(&H, t, bdf_x(b), bdf_xd(b));
+      if (SL.state == SL_FORCED && hlast > 0) {
+        /* just off the surface, with the branch held: the original system takes over once g is
+         * on the branch's side; g moving back (a graze) puts the solution on the surface again */
+        slide_ent *se_ = &SL.ents.v[SL.cur];
+        int na = c.n;
+        memcpy(x0, bdf_x(b), sizeof(double) * (size_t)na);
+        double gv = slide_g(se_->sys, t, bdf_x(b), bdf_xd(b));
+        bdf_interp(b, t - 0.5 * hlast, xi, xdi);
+        double gm = slide_g(se_->sys, t - 0.5 * hlast, xi, xdi);
+        double hre = fmax(1e-3 * hbefore, 1e-9 * T);
+        if (hre > 1e-2 * T) hre = 1e-2 * T;
+        if (gv * SL.side > 0) {
+          slider_off(&SL, &c, &EV, s, run->ls);
+          char *m2 = NULL;
+          if (consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2)) {
+            free(m2);
+            memcpy(xc, bdf_x(b), sizeof(double) * (size_t)n);
+            memcpy(y, bdf_xd(b), sizeof(double) * (size_t)n);
+          }
+          b = b_main;
+          bdf_init(b, t, xc, y, hre);
+          for (int i = 0; i < n; i++) EV.xs[i] = xc[i] + h_init * y[i];
+          ev_modes(s, &EV, t + h_init, EV.xs, y, EV.at_start);
+          if (H.s) H.b = b;
+          hlast = 0;
+        } else if ((gv - gm) * SL.side < 0) {
+          double side = SL.side;
+          slider_use(&SL, SL.cur, SL_SLIDE, 0, &c, &EV, s);
+          char *m2 = NULL;
+          if (!consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2) && fabs(xc[n]) <= 1 + 1e-6) {
+            slider_rate(&c, t, h_init, xc, y, rtol, atol, st);
+            st->events++;
+            vec_push(tab->event_times, t);
+            bdf_init(b, t, xc, y, hre);
+            for (int i = 0; i < c.n; i++) EV.xs[i] = xc[i] + h_init * y[i];
+            ev_modes(s, &EV, t + h_init, EV.xs, y, EV.at_start);
+            hlast = 0;
+          } else {
+            slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
+          }
+          free(m2);
+        }
+      }
       continue;
     }
     double tgrid = grid && gi <= grid ? (gi == grid ? tf : t0 + T * gi / grid) : NAN;
@@ -1026,16 +1279,52 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     }
     st->events++;
     vec_push(tab->event_times, tend);
-    if (consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg)) {
-      if (se && modes) {
-        /* no consistent branch on either side: the dynamics push the solution back onto the
-         * switching point from both sides (a sliding mode) */
-        int k = ev_differs(&EV, EV.at_start, EV.probe);
+    int kch = -1;
+    if (se && modes) {
+      ev_modes_at(s, &EV, b, te, EV.probe);
+      kch = ev_differs(&EV, EV.at_start, EV.probe);
+    }
+    if (SL.state == SL_SLIDE && kch == EV.n) {
+      /* sigma reached an end of [-1, 1]: the solution leaves the surface on that side */
+      double side = x0[n] > 0 ? 1 : -1;
+      slider_note_end(&SL, run, sec, tend, side);
+      slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
+      x0[n] = side;
+    }
+    int crc = consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg);
+    if (!crc && SL.state == SL_SLIDE && !(fabs(xc[n]) <= 1 + 1e-9)) {
+      /* another event asks more than either branch gives: off the surface at once */
+      double side = xc[n] > 0 ? 1 : -1;
+      slider_note_end(&SL, run, sec, tend, side);
+      slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
+      x0[n] = side;
+      crc = consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg);
+    }
+    const char *why = NULL;
+    double sig = NAN;
+    if (crc && kch >= 0 && kch < EV.n && SL.state == SL_NONE) {
+      /* no consistent branch on either side: the dynamics push the solution back onto the
+       * switching surface from both sides, a sliding mode; follow it (Filippov) */
+      int ei = slider_enter(&SL, run, sec, s, &EV, &S, kch, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
+      if (ei >= 0) {
+        crc = 0;
+        free(msg);
+        msg = NULL;
+        b = SL.ents.v[ei].b;
+        if (H.s) H.b = b;
+      }
+    } else if (crc && kch >= 0 && kch < EV.n && SL.state != SL_NONE) {
+      why = "the run already follows a sliding mode on another switching function (one at a time is supported)";
+    }
+    if (crc) {
+      if (kch >= 0 && kch < EV.n) {
         strbuf ex = {0}, sb = {0};
-        x_print(s->pool, S.mode_src.v[k >= 0 ? k : 0], &ex, model_xname, (void *)m);
+        x_print(s->pool, S.mode_src.v[kch], &ex, model_xname, (void *)m);
         sb_printf(&sb, "at time %.10g the switching function '%s' has no consistent branch on either side: the "
-                  "solution is pushed back onto the switching point from both sides (a sliding mode), which this "
-                  "version cannot follow (%s)", tend, sb_str(&ex), msg);
+                  "solution is pushed back onto the switching point from both sides (a sliding mode), which mpsim "
+                  "cannot follow here: %s", tend, sb_str(&ex), why ? why : "?");
+        if (isfinite(sig)) sb_printf(&sb, " (%g)", sig);
+        sb_printf(&sb, " (%s)", msg);
         free(msg);
         msg = sb_take(&sb);
         sb_free(&ex);
@@ -1043,6 +1332,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       status = 1;
       break;
     }
+    if (SL.state == SL_SLIDE) slider_rate(&c, tend, h_init, xc, y, rtol, atol, st);
     /* restart with a step like the last ones, cut well down: the dynamics on the new branch may be
      * much faster (a stiff contact), and the error test shrinks a too long step in a few tries,
      * while growing a too short one takes dozens of steps */
@@ -1061,7 +1351,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     while (F.f && F.next < F.N && fabs(four_time(&F, F.next) - tend) <= 1e-12 * T)
       four_take(s, &F, bp_here ? tend + c.delta : tend, xc, y);
     if (modes) {
-      int held = ev_restart(s, &EV, tend, xc, y, h_init, T);
+      int held = ev_restart(s, &EV, c.n, tend, xc, y, h_init, T);
       if (held >= 0 && !run->quiet) {
         strbuf ex = {0};
         x_print(s->pool, S.mode_src.v[held], &ex, model_xname, (void *)m);
@@ -1093,14 +1383,17 @@ done:
     if (!status && F.next >= F.N) four_finish(&F, four);
     free(F.f);
   }
-  if (b) {
-    const bdf_stats *bs = bdf_get_stats(b);
+  st->factorizations = ls_factor_count(run->ls) + ls_refactor_count(run->ls);
+  for (int i = -1; i < SL.ents.n; i++) {
+    const bdf *bb = i < 0 ? b_main : SL.ents.v[i].b;
+    if (!bb) continue;
+    const bdf_stats *bs = bdf_get_stats(bb);
     st->steps += bs->steps;
     st->rejected += bs->rejected;
     st->newton_iters += bs->newton_iters;
     st->residuals += bs->residuals;
+    if (i >= 0) st->factorizations += ls_factor_count(SL.ents.v[i].sys->ls) + ls_refactor_count(SL.ents.v[i].sys->ls);
   }
-  st->factorizations = ls_factor_count(run->ls) + ls_refactor_count(run->ls);
   st->wall_seconds += now_s() - wall0;
   if (status) {
     tab->failed = 1;
@@ -1108,7 +1401,15 @@ done:
   } else {
     free(msg);
   }
-  bdf_free(b);
+  bdf_free(b_main);
+  for (int i = 0; i < SL.ents.n; i++) {
+    bdf_free(SL.ents.v[i].b);
+    slide_free(SL.ents.v[i].sys);
+    free(SL.ents.v[i].mask);
+    free(SL.ents.v[i].errmask);
+    free(SL.ents.v[i].text);
+  }
+  vec_free(SL.ents);
   items_free(modes);
   free(EV.at_start);
   free(EV.probe);
@@ -1118,6 +1419,7 @@ done:
   free(EV.window_n);
   free(EV.held);
   free(EV.warned);
+  free(EV.nomask);
   vec_free(bps);
   vec_free(S.modes);
   vec_free(S.mode_src);

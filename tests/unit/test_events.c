@@ -441,26 +441,118 @@ static void test_reinit_impulsive_with_force(void) {
 /* ---- the chattering guard ----------------------------------------------------------------------- */
 
 /* x' = -sgn(x) from x = 1: x = 1 - t reaches 0 at t = 1, where the right-hand side points back
- * at 0 from both sides (a sliding mode: the Filippov solution stays at x = 0). This version does
- * not follow sliding modes; it must say so at once, naming the switching function and the time,
- * keep the rows computed so far (x = 1 - t up to t = 1), and neither hang nor crawl. (The
- * chattering guard itself serves events that pile up while every branch has a consistent
- * solution.) When sliding modes are followed, this test changes to |x| < 1e-6 after t = 1. */
-static void test_sliding_mode_reported(void) {
+ * at 0 from both sides (a sliding mode: the Filippov solution stays at x = 0, sgn(x) replaced by
+ * its equivalent value 0). The run follows it: x = 1 - t up to t = 1 (linear: 1e-9), then
+ * |x| < 1e-6 to t_end = 2 with the run succeeding; one event (the entry, at t = 1 to 1e-9), one
+ * warning naming the discontinuous expression and the time, no chattering, no crawl (fewer than
+ * 2000 steps, under 2 s). */
+static void test_sliding_mode_followed(void) {
   evrun x;
   int rc = ev_run(&x, "*SYSTEM;\n"
                       "BI1 x = -sgn(x);\n"
                       "*TR; TR 0 2; IC x = 1;\n"
                       "PRINT(20) x;\n");
-  CHECK(rc != 0);
-  CHECK(x.t && x.t->failed && x.t->message && strstr(x.t->message, "sliding mode"));
-  CHECK(x.t && x.t->message && strstr(x.t->message, "sgn(x)"));
+  CHECK(rc == 0);
+  CHECK(x.t && !x.t->failed);
   CHECK(x.t && x.t->stats.steps < 2000);
   CHECK(x.wall < 2.0);
   CHECK_NEAR(val(&x, 0.5, 1), 0.5, 1e-9, 0);
   CHECK_NEAR(val(&x, 0.9, 1), 0.1, 1e-9, 0);
-  CHECK(nrows(&x) >= 10); /* the rows 0 .. 0.95 are kept */
-  CHECK(nwarnings_with(&x, "chattering") == 0); /* reported as what it is, not held silently */
+  CHECK(nrows(&x) == 22); /* 21 grid points, two rows at the event t = 1 */
+  CHECK(rows_at(&x, 1.0) == 2);
+  double worst = 0;
+  for (int r = 0; r < nrows(&x); r++)
+    if (cell(&x, r, 0) >= 1.0 && row_at(&x, cell(&x, r, 0)) == r && !(fabs(cell(&x, r, 1)) <= worst))
+      worst = fabs(cell(&x, r, 1));
+  CHECK(worst < 1e-6);
+  CHECK_NEAR(val(&x, 2.0, 1), 0, 1e-6, 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), 1.0, 1e-9, 0);
+  CHECK(nwarnings_with(&x, "sliding mode from time 1:") == 1);
+  CHECK(nwarnings_with(&x, "'sgn(x)'") == 1);
+  CHECK(nwarnings_with(&x, "chattering") == 0);
+  ev_free(&x);
+}
+
+/* A relay with feedback that makes it slide, written with comparisons: x' = (x < 0) - (x > 0)
+ * from x = -0.5, i.e. x' = 1 below 0 and -1 above. x = t - 0.5 reaches 0 at t = 0.5 (exact:
+ * 1e-9) and stays there (|x| < 1e-6 to t = 1): the comparisons take the equivalent values 1/2. */
+static void test_sliding_mode_comparisons(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = (x < 0) - (x > 0);\n"
+                      "*TR; TR 0 1; IC x = -0.5;\n"
+                      "PRINT(10) x;\n");
+  CHECK(rc == 0);
+  CHECK_NEAR(val(&x, 0.3, 1), -0.2, 1e-9, 0);
+  CHECK(nevents(&x) == 1);
+  CHECK_NEAR(event_t(&x, 0), 0.5, 1e-9, 0);
+  CHECK_NEAR(val(&x, 0.6, 1), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 1.0, 1), 0, 1e-6, 0);
+  CHECK(nwarnings_with(&x, "sliding mode") == 1);
+  ev_free(&x);
+}
+
+/* Leaving the surface: m v' = F(t) - R0 sgn(v) with m = 1, R0 = 2, v(0) = 0 and F = 4 sin(t).
+ * The block sticks (v = 0, friction F: sigma = F/R0 = 2 sin(t)) until F reaches R0 at
+ * t1 = asin(1/2) = pi/6, where sigma reaches 1 from inside; then it slips with
+ * v = 4 (1 - cos t)... precisely v(t) = -4 (cos t - cos t1) - 2 (t - t1) while v > 0. Checked: the
+ * exit event at pi/6 (sigma = 2 sin t is integrated with the states; 1e-6), v = 0 while stuck
+ * (1e-9), v at t = 1 against the closed form (1e-5: rtol 1e-6 on a curved path), the note of
+ * the end. */
+static void test_sliding_mode_leaves(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "m = 1; R0 = 2;\n"
+                      "MASS > C Bx = m;\n"
+                      "R > J Bx = R0*sgn(Bx);\n"
+                      "F > J Bx = -4*sin(time);\n"
+                      "*TR; TR 0 1;\n"
+                      "PRINT(10) Bx, I.R;\n");
+  const double t1 = asin(0.5);
+  CHECK(rc == 0);
+  CHECK(nevents(&x) == 2); /* the entry at t = 0+ (v = 0, |F| < R0) and the exit */
+  CHECK_NEAR(event_t(&x, nevents(&x) - 1), t1, 1e-6, 0);
+  CHECK_NEAR(val(&x, 0.3, 1), 0, 1e-9, 0);
+  CHECK_NEAR(val(&x, 0.3, 2), 4 * sin(0.3), 1e-6, 0); /* the friction balances F while stuck */
+  CHECK_NEAR(val(&x, 1.0, 1), -4 * (cos(1.0) - cos(t1)) - 2 * (1.0 - t1), 1e-5, 0);
+  CHECK_NEAR(val(&x, 1.0, 2), 2, 1e-9, 0);
+  int notes = 0;
+  for (int i = 0; i < x.d.list.n; i++)
+    if (x.d.list.v[i].severity == DIAG_NOTE && strstr(x.d.list.v[i].msg, "sliding mode on 'sgn(Bx)' ends")) notes++;
+  CHECK(notes == 1);
+  ev_free(&x);
+}
+
+/* Two sliding functions at once are not followed: x' = -sgn(x), y' = -sgn(y) from 1 and 2; x
+ * slides from t = 1, and at t = 2 y reaches its surface too. The run stops there saying so
+ * (the rows up to t = 2 are kept, x = 0 on them). */
+static void test_sliding_mode_two(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = -sgn(x);\n"
+                      "BI2 y = -sgn(y);\n"
+                      "*TR; TR 0 3; IC x = 1, y = 2;\n"
+                      "PRINT(30) x, y;\n");
+  CHECK(rc != 0);
+  CHECK(x.t && x.t->message && strstr(x.t->message, "sgn(y)") && strstr(x.t->message, "one at a time"));
+  CHECK_NEAR(val(&x, 1.5, 1), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 1.5, 2), 0.5, 1e-9, 0);
+  ev_free(&x);
+}
+
+/* A sliding mode on an expression whose branches cannot be combined (floor) still stops the
+ * run with the message naming it: x' = 1 - 2 floor(x + 1/2) from 1 falls to x = 1/2 at t = 1/2,
+ * where floor(x + 1/2) = 0 pushes it back up. */
+static void test_sliding_mode_unsupported(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = 1 - 2*floor(x + 0.5);\n"
+                      "*TR; TR 0 1; IC x = 1;\n"
+                      "PRINT(10) x;\n");
+  CHECK(rc != 0);
+  CHECK(x.t && x.t->message && strstr(x.t->message, "sliding mode") && strstr(x.t->message, "floor"));
+  CHECK_NEAR(val(&x, 0.3, 1), 0.7, 1e-9, 0);
   ev_free(&x);
 }
 
@@ -526,7 +618,11 @@ int main(void) {
   test_reinit_impulse_free();
   test_reinit_impulsive();
   test_reinit_impulsive_with_force();
-  test_sliding_mode_reported();
+  test_sliding_mode_followed();
+  test_sliding_mode_comparisons();
+  test_sliding_mode_leaves();
+  test_sliding_mode_two();
+  test_sliding_mode_unsupported();
   test_case_event_times();
   return test_summary("test_events");
 }
