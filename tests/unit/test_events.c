@@ -607,6 +607,21 @@ static void test_case_event_times(void) {
     double te[1] = {(sqrt(7.0) - 1) / 3}, tol[1] = {1e-6 * 0.5486};
     case_events("ev_coupling_masses", 1, te, tol);
   }
+  /* ev_coulomb_breakaway: the sliding mode on v = 0 begins at the stop m v0/R0 = 1.5 s (v linear
+   * before it: 1e-9 relative), the ramp starts at the breakpoint t1 = 2 (exact: 1e-12), the block
+   * breaks away at t1 + R0/c = 4 s, where the equivalent value c (t - t1)/R0, linear in t, reaches
+   * 1 (1e-9 relative) */
+  {
+    double te[3] = {1.5, 2, 4}, tol[3] = {1.5e-9, 1e-12, 4e-9};
+    case_events("ev_coulomb_breakaway", 3, te, tol);
+  }
+  /* ev_stick_slip: the block reaches the belt speed at pi/12 s (after a sine arc integrated at rtol
+   * 1e-6: 1e-7 s, the .check allows 1e-6 m/s at 1 m/s^2) and slips again at
+   * pi/12 + (R0/k) cos(pi/6)/vb (the stick is linear; it inherits the error of pi/12: 1e-7 s) */
+  {
+    double t1 = PI / 12, te[2] = {t1, t1 + 0.5 * cos(PI / 6) / 0.5}, tol[2] = {1e-7, 1e-7};
+    case_events("ev_stick_slip", 2, te, tol);
+  }
 }
 
 int main(void) {
