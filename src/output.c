@@ -46,6 +46,8 @@ void table_free(mp_table *t) {
   vec_free(t->cols);
   vec_free(t->data);
   vec_free(t->event_times);
+  for (int i = 0; i < t->slides.n; i++) free(t->slides.v[i].text);
+  vec_free(t->slides);
   free(t->label);
   free(t->message);
   free(t);
@@ -440,6 +442,19 @@ static void json_events(FILE *f, const mp_table *t) {
   for (int i = 0; i < t->event_times.n && i < 10000; i++) {
     if (i) fputs(", ", f);
     json_num(f, t->event_times.v[i]);
+  }
+  fputs("],\n", f);
+  if (!t->slides.n) return;
+  /* the sliding modes followed, the first 10,000 (only when there are any) */
+  fputs("      \"sliding_modes\": [", f);
+  for (int i = 0; i < t->slides.n && i < 10000; i++) {
+    fputs(i ? ", {\"expression\": " : "{\"expression\": ", f);
+    json_str(f, t->slides.v[i].text);
+    fputs(", \"from\": ", f);
+    json_num(f, t->slides.v[i].from);
+    fputs(", \"to\": ", f);
+    json_num(f, t->slides.v[i].to);
+    fputc('}', f);
   }
   fputs("],\n", f);
 }

@@ -18,6 +18,11 @@ typedef struct mp_stats {
   double wall_seconds;
 } mp_stats;
 
+typedef struct mp_slide {
+  char *text;        /* the discontinuous expression whose branches were combined, as written */
+  double from, to;   /* entry and exit times (to: NaN when the run ended on the surface) */
+} mp_slide;
+
 typedef struct mp_table {
   int section;       /* 1-based index of the analysis section */
   const char *kind;  /* file-name kind: "tr", "dc", "ac", "tra", "fre", "four" */
@@ -26,6 +31,7 @@ typedef struct mp_table {
   dvec data;         /* row-major, cols.n numbers per row */
   mp_stats stats;
   dvec event_times;  /* where the run restarted at a discontinuity (time or state event) */
+  VEC(mp_slide) slides; /* the sliding modes followed (their entries and exits are events too) */
   int failed;        /* the analysis stopped early (rows so far are kept) */
   char *message;     /* why it failed, or NULL */
 } mp_table;

@@ -110,6 +110,10 @@ static void merge_rows(mp_table *dst, mp_table *src, int swept, double sv) {
   a->events += b->events;
   a->wall_seconds += b->wall_seconds;
   for (int i = 0; i < src->event_times.n; i++) vec_push(dst->event_times, src->event_times.v[i]);
+  for (int i = 0; i < src->slides.n; i++) {
+    vec_push(dst->slides, src->slides.v[i]);
+    src->slides.v[i].text = NULL; /* now dst's */
+  }
   if (src->failed && !dst->failed) {
     dst->failed = 1;
     dst->message = src->message;

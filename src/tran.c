@@ -934,6 +934,16 @@ static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system
   return ei;
 }
 
+/* The table's record of a sliding mode: opened on entry, closed on exit. */
+static void slide_record_open(mp_table *tab, const slide_ent *e, double t) {
+  mp_slide r = {xstrdup(e->text), t, NAN};
+  vec_push(tab->slides, r);
+}
+
+static void slide_record_close(mp_table *tab, double t) {
+  if (tab->slides.n && isnan(tab->slides.v[tab->slides.n - 1].to)) tab->slides.v[tab->slides.n - 1].to = t;
+}
+
 /* The rate of sigma at the start of a sliding phase. consistent() gives algebraic unknowns no
  * derivative, but sigma is in the error test, and a start that assumes it constant fails the
  * test until the step is tiny; an implicit Euler step of 1000 h from the consistent values gives
@@ -949,8 +959,9 @@ static void slider_rate(tctx *c, double t, double h, const double *xc, double *y
 }
 
 /* The note that a sliding mode ended (the first five times per switching function). */
-static void slider_note_end(slider *SL, mp_run *run, const m_section *sec, double t, double side) {
+static void slider_note_end(slider *SL, mp_run *run, const m_section *sec, mp_table *tab, double t, double side) {
   slide_ent *e = &SL->ents.v[SL->cur];
+  slide_record_close(tab, t);
   if (run->quiet || ++e->nends > 5) return;
   mp_loc none = {NULL, 0, 0};
   diag_note(run->d, none, "section %d: the sliding mode on '%s' ends at time %.10g (its equivalent value reached %g)%s",
@@ -1160,6 +1171,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       if (ei >= 0) {
         b = SL.ents.v[ei].b;
         if (H.s) H.b = b;
+        slide_record_open(tab, &SL.ents.v[ei], ta);
         slider_rate(&c, ta, h_init, xc, y, rtol, atol, st);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
@@ -1251,6 +1263,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
           char *m2 = NULL;
           if (!consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2) && fabs(xc[n]) <= 1 + 1e-6) {
             slider_rate(&c, t, h_init, xc, y, rtol, atol, st);
+            slide_record_open(tab, se_, t);
             st->events++;
             vec_push(tab->event_times, t);
             bdf_init(b, t, xc, y, hre);
@@ -1287,7 +1300,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (SL.state == SL_SLIDE && kch == EV.n) {
       /* sigma reached an end of [-1, 1]: the solution leaves the surface on that side */
       double side = x0[n] > 0 ? 1 : -1;
-      slider_note_end(&SL, run, sec, tend, side);
+      slider_note_end(&SL, run, sec, tab, tend, side);
       slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
       x0[n] = side;
     }
@@ -1295,7 +1308,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (!crc && SL.state == SL_SLIDE && !(fabs(xc[n]) <= 1 + 1e-9)) {
       /* another event asks more than either branch gives: off the surface at once */
       double side = xc[n] > 0 ? 1 : -1;
-      slider_note_end(&SL, run, sec, tend, side);
+      slider_note_end(&SL, run, sec, tab, tend, side);
       slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
       x0[n] = side;
       crc = consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg);
@@ -1307,6 +1320,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
        * switching surface from both sides, a sliding mode; follow it (Filippov) */
       int ei = slider_enter(&SL, run, sec, s, &EV, &S, kch, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
       if (ei >= 0) {
+        slide_record_open(tab, &SL.ents.v[ei], tend);
         crc = 0;
         free(msg);
         msg = NULL;

@@ -471,6 +471,8 @@ static void test_sliding_mode_followed(void) {
   CHECK(nwarnings_with(&x, "sliding mode from time 1:") == 1);
   CHECK(nwarnings_with(&x, "'sgn(x)'") == 1);
   CHECK(nwarnings_with(&x, "chattering") == 0);
+  CHECK(x.t && x.t->slides.n == 1 && strcmp(x.t->slides.v[0].text, "sgn(x)") == 0);
+  CHECK(x.t && x.t->slides.n == 1 && fabs(x.t->slides.v[0].from - 1) <= 1e-9 && isnan(x.t->slides.v[0].to));
   ev_free(&x);
 }
 
@@ -521,6 +523,9 @@ static void test_sliding_mode_leaves(void) {
   for (int i = 0; i < x.d.list.n; i++)
     if (x.d.list.v[i].severity == DIAG_NOTE && strstr(x.d.list.v[i].msg, "sliding mode on 'sgn(Bx)' ends")) notes++;
   CHECK(notes == 1);
+  /* the table's record: one sliding mode, from 0 to pi/6 */
+  CHECK(x.t && x.t->slides.n == 1);
+  CHECK(x.t && x.t->slides.n == 1 && x.t->slides.v[0].from == 0 && fabs(x.t->slides.v[0].to - t1) <= 1e-6);
   ev_free(&x);
 }
 
