@@ -13,9 +13,11 @@
  * algebraic unknowns at the right limit, also where they jump, and keeps states continuous
  * unless the constraints force them to jump (then momentum balances come out of the step).
  *
- * Switching functions that depend on the solution (state events) are the next release's work;
- * here they are watched, and a run whose switching function changes sign stops with a message
- * saying so instead of giving a silently wrong answer.
+ * Switching functions that depend on the solution (state events) are located on the
+ * interpolant and the run restarts there. When neither branch of one is consistent (the dynamics
+ * push the solution back onto g = 0 from both sides), the run follows the sliding mode on the
+ * augmented system of slide.h (Filippov: the discontinuous expression replaced by its convex
+ * combination, g = 0 added), until the equivalent value leaves [-1, 1]; see "sliding modes".
  */
 #include <math.h>
 #include <stdlib.h>
