@@ -946,16 +946,20 @@ static void slide_record_close(mp_table *tab, double t) {
   if (tab->slides.n && isnan(tab->slides.v[tab->slides.n - 1].to)) tab->slides.v[tab->slides.n - 1].to = t;
 }
 
-/* The rate of sigma at the start of a sliding phase. consistent() gives algebraic unknowns no
- * derivative, but sigma is in the error test, and a start that assumes it constant fails the
- * test until the step is tiny; an implicit Euler step of 1000 h from the consistent values gives
- * its slope to a few digits, all the predictor needs. */
-static void slider_rate(tctx *c, double t, double h, const double *xc, double *y, double rtol, double atol,
+/* The value and rate of sigma at the start of a sliding phase. consistent() gives algebraic
+ * unknowns their value at t + h and no derivative, but sigma is in the error test, and a start
+ * that is off by h*sigma' or assumes sigma constant fails the test until the step is tiny; an
+ * implicit Euler step of 1000 h from the consistent values gives its slope to a few digits, all
+ * the predictor needs, and with it the value at t. */
+static void slider_rate(tctx *c, double t, double h, double *xc, double *y, double rtol, double atol,
                         mp_stats *st) {
   int na = c->n;
   double *y2 = xmalloc(sizeof(double) * (size_t)(na + 1));
   char *m2 = NULL;
-  if (!euler_step(c, t, 1e3 * h, xc, y2, rtol, atol, st, &m2)) y[na - 1] = y2[na - 1];
+  if (!euler_step(c, t, 1e3 * h, xc, y2, rtol, atol, st, &m2)) {
+    y[na - 1] = y2[na - 1];
+    xc[na - 1] -= h * y2[na - 1];
+  }
   free(m2);
   free(y2);
 }
@@ -1177,7 +1181,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
         slider_rate(&c, ta, h_init, xc, y, rtol, atol, st);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
-        bdf_init(b, ta, xc, y, hbefore > 0 ? hre : 0);
+        bdf_init(b, ta, xc, y, hre);
         st->events++;
         vec_push(tab->event_times, ta);
         for (int i = 0; i < c.n; i++) EV.xs[i] = xc[i] + h_init * y[i];

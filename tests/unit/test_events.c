@@ -529,6 +529,43 @@ static void test_sliding_mode_leaves(void) {
   ev_free(&x);
 }
 
+/* Stick, slip, stick, slip: m v' = 2.5 sin(t) - R0 sgn(v), m = 1, R0 = 2, v(0) = 0, over 20 s (a
+ * longer run: the start on the surface must not depend on the run's length). Stuck until
+ * 2.5 sin t = 2 at t1 = asin(0.8); then v = 2.5 (cos t1 - cos t) - 2 (t - t1) until it returns
+ * to 0 at ts (the root, found here by bisection), where |F| < R0 and the block sticks again until
+ * F = -R0 at pi + t1. Event times to 1e-6 (after curved phases at rtol 1e-6), v = 0 while stuck
+ * (1e-6), seven sliding phases in the table's record (the motion repeats every pi). */
+static void test_sliding_mode_repeats(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "m = 1; R0 = 2;\n"
+                      "MASS > C Bx = m;\n"
+                      "R > J Bx = R0*sgn(Bx);\n"
+                      "F > J Bx = -2.5*sin(time);\n"
+                      "*TR; TR 0 20;\n"
+                      "PRINT(200) Bx, I.R;\n");
+  const double PI = 3.14159265358979323846, t1 = asin(0.8);
+  double lo = t1 + 0.5, hi = PI; /* v(lo) > 0 > v(hi) */
+  for (int k = 0; k < 200; k++) {
+    double mid = 0.5 * (lo + hi);
+    if (2.5 * (cos(t1) - cos(mid)) - 2 * (mid - t1) > 0) lo = mid;
+    else hi = mid;
+  }
+  const double ts = lo;
+  CHECK(rc == 0);
+  CHECK(nevents(&x) >= 4);
+  CHECK_NEAR(event_t(&x, 0), 0, 1e-12, 0);
+  CHECK_NEAR(event_t(&x, 1), t1, 1e-6, 0);
+  CHECK_NEAR(event_t(&x, 2), ts, 1e-6, 0);
+  CHECK_NEAR(event_t(&x, 3), PI + t1, 1e-6, 0);
+  CHECK_NEAR(val(&x, 0.5, 1), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 0.5, 2), 2.5 * sin(0.5), 1e-5, 0);
+  CHECK_NEAR(val(&x, 3.5, 1), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 3.5, 2), 2.5 * sin(3.5), 1e-5, 0);
+  CHECK(x.t && x.t->slides.n == 7);
+  ev_free(&x);
+}
+
 /* Two sliding functions at once are not followed: x' = -sgn(x), y' = -sgn(y) from 1 and 2; x
  * slides from t = 1, and at t = 2 y reaches its surface too. The run stops there saying so
  * (the rows up to t = 2 are kept, x = 0 on them). */
@@ -641,6 +678,7 @@ int main(void) {
   test_sliding_mode_followed();
   test_sliding_mode_comparisons();
   test_sliding_mode_leaves();
+  test_sliding_mode_repeats();
   test_sliding_mode_two();
   test_sliding_mode_unsupported();
   test_case_event_times();
