@@ -446,21 +446,21 @@ typedef struct entry {
 typedef VEC(entry) entvec;
 
 typedef struct colvars {
-  builder *B;
+  mp_system *s;
   int row;
   entvec *ents;
 } colvars;
 
 static void add_partial(void *user, int var) {
   colvars *cv = user;
-  mp_system *s = cv->B->s;
+  mp_system *s = cv->s;
   int col = var < s->nvars ? s->var_unk[var] : -1, deriv = 0;
   if (col < 0 && var < s->nvars) {
     col = s->dvar_unk[var];
     deriv = 1;
   }
   if (col < 0) return;
-  xnode *px = x_diff(cv->B->p, cv->B->s->res[cv->row], var);
+  xnode *px = x_diff(s->pool, s->res[cv->row], var);
   if (x_is_num(px, 0)) return;
   entry e = {cv->row, col, deriv, px};
   vec_push(*cv->ents, e);
@@ -491,16 +491,16 @@ static void sort_entries(entvec *ents, int n) {
   free(tmp);
 }
 
-static void build_pattern(builder *B, entvec *parts_out) {
-  mp_system *s = B->s;
+/* The Jacobian pattern of s->res (colptr, rowind, diag_pos, nnz, npart, part_pos, part_deriv) and
+ * the partials in pattern order (parts_out). Rows 0..nnodes-1 (the node rows) also get a diagonal
+ * entry, for gmin stepping. */
+static void build_pattern(mp_system *s, int nnodes, entvec *parts_out) {
   int n = s->n;
   entvec ents = {0};
   for (int i = 0; i < n; i++) {
-    colvars cv = {B, i, &ents};
-    x_foreach_var(B->p, s->res[i], add_partial, &cv);
+    colvars cv = {s, i, &ents};
+    x_foreach_var(s->pool, s->res[i], add_partial, &cv);
   }
-  /* diagonal entries of node rows, for gmin stepping */
-  int nnodes = B->m->nodes.n - 1;
   for (int i = 0; i < nnodes; i++) {
     entry e = {i, i, 2, NULL};
     vec_push(ents, e);
@@ -533,6 +533,34 @@ static void build_pattern(builder *B, entvec *parts_out) {
   for (int k = 0; k < parts.n; k++) s->part_deriv[k] = (unsigned char)parts.v[k].deriv;
   vec_free(ents);
   *parts_out = parts;
+}
+
+static void mark_differential(mp_system *s, const entvec *parts) {
+  s->differential = xcalloc((size_t)(s->n ? s->n : 1), 1);
+  for (int k = 0; k < parts->n; k++)
+    if (parts->v[k].deriv == 1) s->differential[parts->v[k].col] = 1;
+}
+
+/* The programs: the residuals alone (prog_res), and the residuals with every partial (prog). */
+static void compile_programs(mp_system *s, const entvec *parts) {
+  int n = s->n;
+  xnode **outs = xmalloc(sizeof(xnode *) * (size_t)(n + parts->n + 1));
+  for (int i = 0; i < n; i++) outs[i] = s->res[i];
+  s->linear = 1;
+  for (int k = 0; k < parts->n; k++) {
+    outs[n + k] = parts->v[k].x;
+    if (parts->v[k].x->kind != X_NUM) s->linear = 0;
+  }
+  s->prog = xprog_compile_split(s->pool, n + parts->n, outs, n, &s->prog_res);
+  free(outs);
+}
+
+void form_compile_jacobian(mp_system *s) {
+  entvec parts = {0};
+  build_pattern(s, 0, &parts);
+  mark_differential(s, &parts);
+  compile_programs(s, &parts);
+  vec_free(parts);
 }
 
 typedef struct defcollect {
@@ -728,10 +756,8 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
 
   /* pattern, differential unknowns, structural matching */
   entvec parts = {0};
-  build_pattern(&B, &parts);
-  s->differential = xcalloc((size_t)(s->n ? s->n : 1), 1);
-  for (int k = 0; k < parts.n; k++)
-    if (parts.v[k].deriv == 1) s->differential[parts.v[k].col] = 1;
+  build_pattern(s, m->nodes.n - 1, &parts);
+  mark_differential(s, &parts);
   {
     int n = s->n;
     int *rowptr = xcalloc((size_t)n + 1, sizeof(int)), *cols = xmalloc(sizeof(int) * (size_t)(parts.n + 1));
@@ -781,19 +807,7 @@ mp_system *form_build(const mp_model *m, mp_diags *d) {
     vec_free(parts);
     goto fail;
   }
-  /* programs: residuals alone, and residuals with every partial */
-  {
-    int n = s->n;
-    xnode **outs = xmalloc(sizeof(xnode *) * (size_t)(n + parts.n + 1));
-    for (int i = 0; i < n; i++) outs[i] = s->res[i];
-    s->linear = 1;
-    for (int k = 0; k < parts.n; k++) {
-      outs[n + k] = parts.v[k].x;
-      if (parts.v[k].x->kind != X_NUM) s->linear = 0;
-    }
-    s->prog = xprog_compile_split(B.p, n + parts.n, outs, n, &s->prog_res);
-    free(outs);
-  }
+  compile_programs(s, &parts);
   vec_free(parts);
   s->vals = xcalloc((size_t)s->nvars, sizeof(double));
   s->vals[s->src_var] = 1;

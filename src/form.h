@@ -88,6 +88,10 @@ void form_lin_free(form_lin *L);
 /* Builds the system; structural errors go to d and make it return NULL. */
 mp_system *form_build(const mp_model *m, mp_diags *d);
 void form_free(mp_system *s);
+/* For a system assembled beside the formulation (slide.c) from res, unk_var, unk_dvar, var_unk,
+ * dvar_unk, nvars and pool: the Jacobian pattern (colptr, rowind, diag_pos, nnz), the partials
+ * (npart, part_pos, part_deriv), differential, linear, and the programs prog and prog_res. */
+void form_compile_jacobian(mp_system *s);
 
 /* Puts x and xd into vals (and the definitions evaluated for output). */
 void form_set(mp_system *s, double t, const double *x, const double *xd);

@@ -105,41 +105,6 @@ xnode *slide_subst(xpool *p, xnode *e, xnode *g, xnode *sigma, xnode **memo, int
 
 /* ---- the augmented system ---------------------------------------------------------------------- */
 
-typedef struct entry {
-  int row, col, deriv;
-  xnode *x;
-} entry;
-
-typedef VEC(entry) entvec;
-
-typedef struct colvars {
-  mp_system *a;
-  int row;
-  entvec *ents;
-} colvars;
-
-static void add_partial(void *user, int var) {
-  colvars *cv = user;
-  mp_system *a = cv->a;
-  int col = var < a->nvars ? a->var_unk[var] : -1, deriv = 0;
-  if (col < 0 && var < a->nvars) {
-    col = a->dvar_unk[var];
-    deriv = 1;
-  }
-  if (col < 0) return;
-  xnode *px = x_diff(a->pool, a->res[cv->row], var);
-  if (x_is_num(px, 0)) return;
-  entry e = {cv->row, col, deriv, px};
-  vec_push(*cv->ents, e);
-}
-
-static int entry_cmp(const void *pa, const void *pb) {
-  const entry *x = pa, *y = pb;
-  if (x->col != y->col) return x->col < y->col ? -1 : 1;
-  if (x->row != y->row) return x->row < y->row ? -1 : 1;
-  return x->deriv - y->deriv;
-}
-
 slide_sys *slide_build(mp_system *s, xnode *g) {
   xpool *p = s->pool;
   int n = s->n, nv = s->nvars;
@@ -202,42 +167,8 @@ slide_sys *slide_build(mp_system *s, xnode *g) {
   a->eqs[n] = s->eqs[first];
   a->eq_loc[n] = s->eq_loc[first];
 
-  /* the Jacobian pattern and the partials */
-  entvec ents = {0};
-  for (int i = 0; i <= n; i++) {
-    colvars cv = {a, i, &ents};
-    x_foreach_var(p, res[i], add_partial, &cv);
-  }
-  if (ents.n > 1) qsort(ents.v, (size_t)ents.n, sizeof(entry), entry_cmp);
-  int na = n + 1;
-  a->colptr = xcalloc((size_t)na + 1, sizeof(int));
-  a->rowind = xmalloc(sizeof(int) * (size_t)(ents.n ? ents.n : 1));
-  a->diag_pos = xmalloc(sizeof(int) * (size_t)na);
-  for (int i = 0; i < na; i++) a->diag_pos[i] = -1;
-  a->part_pos = xmalloc(sizeof(int) * (size_t)(ents.n ? ents.n : 1));
-  a->part_deriv = xmalloc((size_t)(ents.n ? ents.n : 1));
-  a->differential = xcalloc((size_t)na, 1);
-  xnode **outs = xmalloc(sizeof(xnode *) * (size_t)(na + ents.n + 1));
-  for (int i = 0; i < na; i++) outs[i] = res[i];
-  int nnz = 0;
-  for (int k = 0; k < ents.n; k++) {
-    const entry *e = &ents.v[k];
-    if (!(k > 0 && ents.v[k - 1].row == e->row && ents.v[k - 1].col == e->col)) {
-      a->rowind[nnz++] = e->row;
-      a->colptr[e->col + 1]++;
-    }
-    a->part_pos[k] = nnz - 1;
-    a->part_deriv[k] = (unsigned char)e->deriv;
-    if (e->deriv) a->differential[e->col] = 1;
-    outs[na + k] = e->x;
-  }
-  for (int col = 0; col < na; col++) a->colptr[col + 1] += a->colptr[col];
-  a->nnz = nnz;
-  a->npart = ents.n;
-  a->prog = xprog_compile(p, na + ents.n, outs);
-  a->prog_res = xprog_compile(p, na, outs);
-  free(outs);
-  vec_free(ents);
+  form_compile_jacobian(a); /* the Jacobian pattern (one for both values of w), partials, programs */
+  int na = n + 1, nnz = a->nnz;
   a->vals = xcalloc((size_t)a->nvars, sizeof(double));
   a->vals[a->src_var] = 1;
   a->vals[ss->var_w] = 1;
