@@ -1,11 +1,21 @@
 /* main.c — the mpsim command line (analyses.md section 5): argument parsing and exit statuses.
  * Everything else lives in libmpsim. */
+#if defined(__linux__) && !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE /* sbrk, madvise */
+#endif
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
 
 #include "mpsim.h"
+
+#if defined(__linux__) && defined(__GLIBC__)
+#include <malloc.h>
+#include <sys/mman.h>
+#include <unistd.h>
+#endif
 
 static const char usage_text[] =
     "usage: mpsim [run] FILE [options]    run every analysis section in order\n"
@@ -130,6 +140,32 @@ static int add_plot(char **plot, const char *spec) {
   return MP_OK;
 }
 
+/* The process's heap, set up for a run that allocates a lot once and frees little: a model of a few
+ * thousand elements fills some 10-30 MB of tokens, syntax tree, expression nodes and programs, and
+ * a first touch of each 4 KiB page is a page fault (on a virtual machine some 5-10 us each: ~1800
+ * of them took half of a 45 ms run). So the heap grows in one large step (M_TOP_PAD), big arrays
+ * come from it too rather than from separate mappings (M_MMAP_THRESHOLD) that are faulted page by
+ * page and unmapped on free, nothing is given back to the system before exit (M_TRIM_THRESHOLD),
+ * and the kernel is asked for transparent huge pages on that first region, where it offers them
+ * on request (THP mode "madvise"): one fault per 2 MiB. Advisory only: results are the same.
+ * docs/decisions.md, "The command line's heap". Skipped under sanitizers (their own allocator). */
+static void tune_heap(void) {
+#if defined(__linux__) && defined(__GLIBC__) && defined(MADV_HUGEPAGE) && !defined(__SANITIZE_ADDRESS__)
+  const size_t pad = (size_t)64 << 20, huge = (size_t)2 << 20;
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  mallopt(M_TOP_PAD, (int)pad);
+  char *p = malloc(64); /* the first allocation grows the heap by pad */
+  char *top = sbrk(0);
+  if (p && top != (char *)-1 && top > p && (size_t)(top - p) <= 2 * pad) {
+    uintptr_t b = ((uintptr_t)p + huge - 1) & ~(uintptr_t)(huge - 1);
+    uintptr_t e = (uintptr_t)top & ~(uintptr_t)(huge - 1);
+    if (e > b) (void)madvise((void *)b, e - b, MADV_HUGEPAGE);
+  }
+  free(p);
+#endif
+}
+
 static int print_help(const char *cmd) {
   for (size_t i = 0; i < sizeof command_help / sizeof command_help[0]; i++)
     if (cmd && strcmp(cmd, command_help[i][0]) == 0) {
@@ -141,6 +177,7 @@ static int print_help(const char *cmd) {
 }
 
 int main(int argc, char **argv) {
+  tune_heap();
   const char *cmd = NULL, *file = NULL;
   int i = 1;
   if (i < argc && (strcmp(argv[i], "run") == 0 || strcmp(argv[i], "check") == 0 ||
