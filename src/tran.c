@@ -508,6 +508,7 @@ typedef struct events {
   double *window_t;      /* chattering guard: start of each mode's event window */
   int *window_n;         /* events of the mode in its window */
   unsigned char *held;   /* mode held: its changes are not located until it is stable */
+  int last_held;         /* the mode the chattering guard held last, -1 none (for messages) */
   unsigned char *warned;
   double tol;
   /* while a sliding mode is followed: the modes that jump with its switching function (their
@@ -594,8 +595,8 @@ static int ev_locate(mp_system *s, events *E, const bdf *b, double ta, double tb
 
 /* After an event: the modes of the right limit, and the chattering guard. Returns the index
  * of a mode that has just been put on hold (to warn about), or -1. */
-static int ev_restart(mp_system *s, events *E, int na, double te, const double *xc, const double *y, double h,
-                      double T) {
+static int ev_restart(mp_system *s, events *E, int na, int cause, double te, const double *xc, const double *y,
+                      double h, double T) {
   double *prev = E->probe;
   memcpy(prev, E->at_start, sizeof(double) * (size_t)(E->n + 1));
   /* a hair after the event, on the integration's own path: the new branch (na unknowns: those of
@@ -604,13 +605,17 @@ static int ev_restart(mp_system *s, events *E, int na, double te, const double *
   ev_modes(s, E, te + h, E->xs, y, E->at_start);
   int newly_held = -1;
   for (int k = 0; k < E->n; k++) {
-    if (E->at_start[k] == prev[k] || E->masked[k]) continue;
+    /* the mode that caused the event counts even when its new branch turns it straight back (the
+     * right limit equal to the left one: x' = 0.5 - floor(x) at x = 1 has no consistent side,
+     * and each event would move the run on by a few picoseconds) */
+    if ((E->at_start[k] == prev[k] && k != cause) || E->masked[k]) continue;
     if (!(te - E->window_t[k] <= 1e-9 * T)) {
       E->window_t[k] = te;
       E->window_n[k] = 0;
     }
     if (++E->window_n[k] > 10 && !E->held[k]) {
       E->held[k] = 1;
+      E->last_held = k;
       if (!E->warned[k]) {
         E->warned[k] = 1;
         newly_held = k;
@@ -1087,6 +1092,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     EV.nomask = xcalloc((size_t)EV.n + 1, 1);
     EV.masked = EV.nomask;
     EV.tol = 1e-12 * T;
+    EV.last_held = -1;
   }
 
   form_prime_defs(s, t0, x0);
@@ -1133,6 +1139,12 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   }
   double t = t0;
   long nsteps = 0;
+  /* the crawl guard: CRAWL_STEPS steps that together advance less than 1e-5 T mean the run is
+   * stuck at a point it cannot pass (a discontinuity with no consistent side that it cannot
+   * follow as a sliding mode): stop there with a message rather than crawl on to maxsteps */
+  enum { CRAWL_STEPS = 10000 };
+  double crawl_t = t0;
+  long crawl_n = 0;
   double hlast = 0, hbefore = 0;
   progress *pg = progress_new(!run->quiet); /* shown only on a terminal, after half a second */
   const int trace = getenv("MPSIM_TRACE") != NULL; /* a developer's view of the stepping */
@@ -1205,6 +1217,29 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       msg = sb_take(&sb);
       status = 1;
       break;
+    }
+    if (++crawl_n >= CRAWL_STEPS) {
+      if (t - crawl_t < 1e-5 * T) {
+        strbuf sb = {0};
+        sb_printf(&sb, "the transient stopped at time %.10g: %d steps advanced it by only %.3g s (%.3g s "
+                  "per step)", t, (int)CRAWL_STEPS, t - crawl_t, (t - crawl_t) / CRAWL_STEPS);
+        int k = modes ? EV.last_held : -1;
+        if (k >= 0) {
+          strbuf ex = {0};
+          x_print(s->pool, S.mode_src.v[k], &ex, model_xname, (void *)m);
+          sb_printf(&sb, ": the switching function '%s' keeps changing here and has no consistent side, a sliding "
+                    "mode mpsim cannot follow (it follows those of sgn, stp, abs, comparisons and if of them)",
+                    sb_str(&ex));
+          sb_free(&ex);
+        } else {
+          sb_puts(&sb, ": the model has a point it cannot pass (a discontinuity, or a solution that ceases to exist)");
+        }
+        msg = sb_take(&sb);
+        status = 1;
+        break;
+      }
+      crawl_t = t;
+      crawl_n = 0;
     }
     /* a state event inside the step cuts it short; it comes before a breakpoint at the step's end */
     double tl = NAN, te = NAN;
@@ -1371,7 +1406,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     while (F.f && F.next < F.N && fabs(four_time(&F, F.next) - tend) <= 1e-12 * T)
       four_take(s, &F, bp_here ? tend + c.delta : tend, xc, y);
     if (modes) {
-      int held = ev_restart(s, &EV, c.n, tend, xc, y, h_init, T);
+      int held = ev_restart(s, &EV, c.n, kch, tend, xc, y, h_init, T);
       if (held >= 0 && !run->quiet) {
         strbuf ex = {0};
         x_print(s->pool, S.mode_src.v[held], &ex, model_xname, (void *)m);

@@ -598,6 +598,33 @@ static void test_sliding_mode_unsupported(void) {
   ev_free(&x);
 }
 
+/* The chattering guard and the crawl guard: x' = 0.5 - floor(x) from x = 0.5 reaches x = 1 at
+ * t = 1 (x = 0.5 + 0.5 t, exact for every order). There the right branch is consistent for an
+ * instant (floor(1) = 1, x' = -0.5) but turns the solution straight back, and below 1 the left
+ * branch pushes it up again: a sliding mode on a floor, which mpsim does not follow. The guard
+ * must see the events pile up although the right limit of each equals its left (the warning,
+ * naming floor(x)), and the run must then stop near t = 1 with a message naming floor(x) instead
+ * of crawling on (before the guard: 10 million events of 2e-12 s each, 6 s, up to maxsteps) —
+ * after at most a few 10,000 steps and well under a second, with the rows up to t = 1 kept. */
+static void test_crawl_guard(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = 0.5 - floor(x);\n"
+                      "*TR; TR 0 2; IC x = 0.5;\n"
+                      "PRINT(4) x;\n");
+  CHECK(rc != 0);
+  CHECK(x.t && x.t->failed);
+  CHECK(x.t && x.t->message && strstr(x.t->message, "'floor(x)'") && strstr(x.t->message, "steps advanced it"));
+  CHECK(nwarnings_with(&x, "'floor(x)' changed more than 10 times") == 1);
+  CHECK(x.t && x.t->stats.steps < 30000);
+  CHECK(x.wall < 1.0);
+  CHECK_NEAR(val(&x, 0.5, 1), 0.75, 1e-9, 0);
+  CHECK_NEAR(val(&x, 1.0, 1), 1.0, 1e-9, 0);
+  CHECK(x.t && !(cell(&x, nrows(&x) - 1, 0) > 1.001)); /* nothing printed past the stop */
+  if (x.t) printf("  crawl guard: %ld steps, %d events, %.3g s\n", x.t->stats.steps, nevents(&x), x.wall);
+  ev_free(&x);
+}
+
 /* ---- the event cases of tests/cases ---------------------------------------------------------------- */
 
 /* The event times of the ev_* cases (their .expect.md derive them), which their .check files cannot
@@ -681,6 +708,7 @@ int main(void) {
   test_sliding_mode_repeats();
   test_sliding_mode_two();
   test_sliding_mode_unsupported();
+  test_crawl_guard();
   test_case_event_times();
   return test_summary("test_events");
 }
