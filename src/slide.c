@@ -105,76 +105,101 @@ xnode *slide_subst(xpool *p, xnode *e, xnode *g, xnode *sigma, xnode **memo, int
 
 /* ---- the augmented system ---------------------------------------------------------------------- */
 
-slide_sys *slide_build(mp_system *s, xnode *g) {
-  xpool *p = s->pool;
-  int n = s->n, nv = s->nvars;
+/* Every residual of s with the sign of g replaced by sigma; NULL (nothing allocated) when none
+ * changes. res[i] == s->res[i] for those that do not. */
+static xnode **subst_all(xpool *p, xnode *const *res0, int n, xnode *g, xnode *sigma, int *changed) {
   int nmemo = xpool_count(p);
   xnode **memo = xcalloc((size_t)nmemo + 1, sizeof(xnode *));
-  xnode *sigma = x_var(p, nv);
-  xnode **res = xmalloc(sizeof(xnode *) * (size_t)(n + 1));
-  int first = -1;
+  xnode **res = xmalloc(sizeof(xnode *) * (size_t)(n + SLIDE_MAX));
+  *changed = -1;
   for (int i = 0; i < n; i++) {
-    res[i] = slide_subst(p, s->res[i], g, sigma, memo, nmemo);
-    if (res[i] != s->res[i] && first < 0) first = i;
+    res[i] = slide_subst(p, res0[i], g, sigma, memo, nmemo);
+    if (res[i] != res0[i] && *changed < 0) *changed = i;
   }
   free(memo);
-  if (first < 0) {
-    free(res);
-    return NULL;
-  }
+  return res;
+}
+
+int slide_affects(mp_system *s, xnode *g) {
+  int first;
+  xnode **res = subst_all(s->pool, s->res, s->n, g, x_var(s->pool, s->nvars), &first);
+  free(res);
+  return first >= 0;
+}
+
+slide_sys *slide_build(mp_system *s, xnode *const *g, int k) {
+  xpool *p = s->pool;
+  int n = s->n, nv = s->nvars;
   slide_sys *ss = xcalloc(1, sizeof *ss);
-  ss->g = g;
-  ss->var_w = nv + 1;
-  ss->var_sb = nv + 2;
-  xnode *w = x_var(p, ss->var_w), *sb = x_var(p, ss->var_sb), *one = x_num(p, 1);
-  res[n] = x_add(p, x_mul(p, w, g), x_mul(p, x_sub(p, one, w), x_sub(p, sigma, sb)));
+  ss->n = n;
+  ss->k = k;
+  /* sigma_i, w_i and sigma_b_i are variables nv + 3i, nv + 3i + 1, nv + 3i + 2 */
+  xnode **res = NULL;
+  int first[SLIDE_MAX];
+  for (int i = 0; i < k; i++) {
+    ss->g[i] = g[i];
+    ss->var_w[i] = nv + 3 * i + 1;
+    ss->var_sb[i] = nv + 3 * i + 2;
+    int ch;
+    xnode **r = subst_all(p, res ? res : s->res, n, g[i], x_var(p, nv + 3 * i), &ch);
+    free(res);
+    res = r;
+    first[i] = ch >= 0 ? ch : 0;
+  }
+  xnode *one = x_num(p, 1);
+  for (int i = 0; i < k; i++) {
+    xnode *w = x_var(p, ss->var_w[i]), *sb = x_var(p, ss->var_sb[i]), *sigma = x_var(p, nv + 3 * i);
+    res[n + i] = x_add(p, x_mul(p, w, g[i]), x_mul(p, x_sub(p, one, w), x_sub(p, sigma, sb)));
+  }
 
   mp_system *a = xcalloc(1, sizeof *a);
+  int na = n + k;
   ss->a = a;
   a->m = s->m;
   a->pool = p;
-  a->n = n + 1;
-  a->nvars = nv + 3;
+  a->n = na;
+  a->nvars = nv + 3 * k;
   a->src_var = s->src_var;
   a->res = res;
-  a->unk_var = xmalloc(sizeof(int) * (size_t)(n + 1));
-  a->unk_dvar = xmalloc(sizeof(int) * (size_t)(n + 1));
+  a->unk_var = xmalloc(sizeof(int) * (size_t)na);
+  a->unk_dvar = xmalloc(sizeof(int) * (size_t)na);
   memcpy(a->unk_var, s->unk_var, sizeof(int) * (size_t)n);
   memcpy(a->unk_dvar, s->unk_dvar, sizeof(int) * (size_t)n);
-  a->unk_var[n] = nv;
-  a->unk_dvar[n] = -1;
+  for (int i = 0; i < k; i++) {
+    a->unk_var[n + i] = nv + 3 * i;
+    a->unk_dvar[n + i] = -1;
+  }
   a->var_unk = xmalloc(sizeof(int) * (size_t)a->nvars);
   a->dvar_unk = xmalloc(sizeof(int) * (size_t)a->nvars);
   for (int v = 0; v < a->nvars; v++) a->var_unk[v] = a->dvar_unk[v] = -1;
-  for (int k = 0; k <= n; k++) {
-    a->var_unk[a->unk_var[k]] = k;
-    if (a->unk_dvar[k] >= 0) a->dvar_unk[a->unk_dvar[k]] = k;
+  for (int j = 0; j < na; j++) {
+    a->var_unk[a->unk_var[j]] = j;
+    if (a->unk_dvar[j] >= 0) a->dvar_unk[a->unk_dvar[j]] = j;
   }
-  a->unk_name = xmalloc(sizeof(char *) * (size_t)(n + 1));
-  for (int k = 0; k < n; k++) a->unk_name[k] = xstrdup(s->unk_name[k]);
-  {
-    strbuf sb0 = {0};
-    sb_puts(&sb0, "sgn(");
-    x_print(p, g, &sb0, model_xname, (void *)s->m);
-    sb_puts(&sb0, ") (the sliding-mode value)");
-    a->unk_name[n] = sb_take(&sb0);
-  }
-  /* the extra equation is named after the first one the substitution changed */
-  a->eqs = xmalloc(sizeof(feq) * (size_t)(n + 1));
-  a->eq_loc = xmalloc(sizeof(mp_loc) * (size_t)(n + 1));
+  a->unk_name = xmalloc(sizeof(char *) * (size_t)na);
+  for (int j = 0; j < n; j++) a->unk_name[j] = xstrdup(s->unk_name[j]);
+  /* each extra equation is named after the first one its substitution changed */
+  a->eqs = xmalloc(sizeof(feq) * (size_t)na);
+  a->eq_loc = xmalloc(sizeof(mp_loc) * (size_t)na);
   memcpy(a->eqs, s->eqs, sizeof(feq) * (size_t)n);
   memcpy(a->eq_loc, s->eq_loc, sizeof(mp_loc) * (size_t)n);
-  a->eqs[n] = s->eqs[first];
-  a->eq_loc[n] = s->eq_loc[first];
+  for (int i = 0; i < k; i++) {
+    strbuf sb0 = {0};
+    sb_puts(&sb0, "sgn(");
+    x_print(p, g[i], &sb0, model_xname, (void *)s->m);
+    sb_puts(&sb0, ") (the sliding-mode value)");
+    a->unk_name[n + i] = sb_take(&sb0);
+    a->eqs[n + i] = s->eqs[first[i]];
+    a->eq_loc[n + i] = s->eq_loc[first[i]];
+  }
 
-  form_compile_jacobian(a); /* the Jacobian pattern (one for both values of w), partials, programs */
-  int na = n + 1, nnz = a->nnz;
+  form_compile_jacobian(a); /* the Jacobian pattern (one for every choice of the w_i), partials, programs */
   a->vals = xcalloc((size_t)a->nvars, sizeof(double));
   a->vals[a->src_var] = 1;
-  a->vals[ss->var_w] = 1;
+  for (int i = 0; i < k; i++) a->vals[ss->var_w[i]] = 1;
   a->out = xcalloc((size_t)(na + a->npart + 1), sizeof(double));
-  a->jac = xcalloc((size_t)(nnz ? nnz : 1), sizeof(double));
-  ss->gprog = xprog_compile(p, 1, &g);
+  a->jac = xcalloc((size_t)(a->nnz ? a->nnz : 1), sizeof(double));
+  ss->gprog = xprog_compile(p, k, ss->g);
   ss->ls = ls_new(na, a->colptr, a->rowind);
   return ss;
 }
@@ -187,11 +212,9 @@ void slide_free(slide_sys *ss) {
   free(ss);
 }
 
-double slide_g(slide_sys *ss, double t, const double *x, const double *xd) {
+void slide_g(slide_sys *ss, double t, const double *x, const double *xd, double *out) {
   mp_system *a = ss->a;
   form_set(a, t, x, xd);
   xeval ev = {a->vals, t, a->delay, a->delay_user};
-  double v;
-  xprog_eval(ss->gprog, &ev, &v);
-  return v;
+  xprog_eval(ss->gprog, &ev, out);
 }

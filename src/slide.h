@@ -7,16 +7,17 @@
  * (1 +- sigma)/2, if(c(g), a, b) by c'*a + (1 - c')*b; the extra equation g(x) = 0 keeps the
  * solution on the surface and determines sigma (the equivalent value).
  *
- * slide_build() makes that augmented system once per switching function: unknowns 0..n-1 are
- * those of the original system (same variables, same meaning), unknown n is sigma, equations
- * 0..n-1 are the original residuals with the substitution, equation n is
+ * slide_build() makes that augmented system once per set of switching functions g_0 .. g_(k-1)
+ * followed at the same time (two blocks with dry friction can both stick): unknowns 0..n-1 are
+ * those of the original system (same variables, same meaning), unknown n + i is sigma_i,
+ * equations 0..n-1 are the original residuals with every substitution, equation n + i is
  *
- *     w*g(x) + (1 - w)*(sigma - sigma_b) = 0
+ *     w_i*g_i(x) + (1 - w_i)*(sigma_i - sigma_b_i) = 0
  *
- * with w and sigma_b two values the caller sets in the system's value array: w = 1 is the
- * sliding system, w = 0 holds sigma at sigma_b = +-1, i.e. the original system with the branch
- * forced (used right after leaving the surface, while g is still too close to 0 for its sign to
- * choose the branch). The Jacobian pattern covers both, so one KLU analysis serves both.
+ * with w_i and sigma_b_i two values the caller sets in the system's value array: w_i = 1 slides
+ * on g_i, w_i = 0 holds sigma_i at sigma_b_i = +-1, i.e. the original expression with its branch
+ * forced (used right after leaving the surface, while g_i is still too close to 0 for its sign to
+ * choose the branch). The Jacobian pattern covers both, so one KLU analysis serves every choice.
  */
 #ifndef MPSIM_SLIDE_H
 #define MPSIM_SLIDE_H
@@ -24,12 +25,15 @@
 #include "form.h"
 #include "linsolve.h"
 
+enum { SLIDE_MAX = 16 }; /* sliding modes followed at the same time, at most */
+
 typedef struct slide_sys {
-  mp_system *a;         /* the augmented system (n + 1 unknowns); owns everything in it */
-  linsolve *ls;         /* its sparse LU */
-  xnode *g;             /* the switching function */
-  xprog *gprog;         /* g, evaluated on a->vals */
-  int var_w, var_sb;    /* the value-array slots of w and sigma_b */
+  mp_system *a;             /* the augmented system (n + k unknowns); owns everything in it */
+  linsolve *ls;             /* its sparse LU */
+  int n, k;                 /* the original unknowns; the switching functions */
+  xnode *g[SLIDE_MAX];      /* the switching functions */
+  xprog *gprog;             /* g_0 .. g_(k-1), evaluated on a->vals */
+  int var_w[SLIDE_MAX], var_sb[SLIDE_MAX]; /* the value-array slots of w_i and sigma_b_i */
 } slide_sys;
 
 /* The switching function behind a mode expression of tran.c (sgn(g), a comparison of g, or
@@ -42,12 +46,15 @@ xnode *slide_switching_fn(xpool *p, xnode *mode);
  * that do not depend on the sign of g come back unchanged (the same node). */
 xnode *slide_subst(xpool *p, xnode *e, xnode *g, xnode *sigma, xnode **memo, int nmemo);
 
-/* The augmented system of s for switching function g. Returns NULL when no residual of s jumps
- * with the sign of g (nothing to slide on). */
-slide_sys *slide_build(mp_system *s, xnode *g);
+/* Whether some residual of s jumps with the sign of g (there is something to slide on). */
+int slide_affects(mp_system *s, xnode *g);
+
+/* The augmented system of s for the switching functions g[0..k) (1 <= k <= SLIDE_MAX), each of
+ * which slide_affects. */
+slide_sys *slide_build(mp_system *s, xnode *const *g, int k);
 void slide_free(slide_sys *ss);
 
-/* g at the solution (x, xd) of the augmented system, at time t. */
-double slide_g(slide_sys *ss, double t, const double *x, const double *xd);
+/* g_0 .. g_(k-1) at the solution (x, xd) of the augmented system, at time t, into out. */
+void slide_g(slide_sys *ss, double t, const double *x, const double *xd, double *out);
 
 #endif

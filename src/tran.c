@@ -511,21 +511,26 @@ typedef struct events {
   int last_held;         /* the mode the chattering guard held last, -1 none (for messages) */
   unsigned char *warned;
   double tol;
-  /* while a sliding mode is followed: the modes that jump with its switching function (their
-   * values there mean nothing: masked), its augmented system and whether sigma is free */
+  /* while sliding modes are followed: the modes that jump with their switching functions (their
+   * values there mean nothing: masked), and the sigmas (unknowns sl_n .. sl_n + sl_k - 1) with
+   * which of them are free */
   const unsigned char *masked;
   unsigned char *nomask;
-  slide_sys *sl;
-  int sliding;
+  int sl_n, sl_k;
+  const unsigned char *sl_free;
 } events;
 
-/* Slot n of the modes: 0 while the sliding value sigma is inside [-1, 1] (or no sliding mode is
- * followed), +-1 beyond either end: the equivalent value would exceed what the branches give,
- * and the solution leaves the surface on that side. */
+/* Slot n of the modes: 0 while every free sigma is inside [-1, 1] (or no sliding mode is
+ * followed), +-(i + 1) when sigma i is beyond either end: its equivalent value would exceed what
+ * the branches give, and the solution leaves that surface on that side. */
 static double ev_slide_slot(const events *E, const double *x) {
-  if (!E->sl || !E->sliding) return 0;
-  double sg = x[E->sl->a->n - 1];
-  return sg > 1 ? 1 : sg < -1 ? -1 : 0;
+  for (int i = 0; i < E->sl_k; i++)
+    if (E->sl_free[i]) {
+      double sg = x[E->sl_n + i];
+      if (sg > 1) return i + 1;
+      if (sg < -1) return -(i + 1);
+    }
+  return 0;
 }
 
 /* Modes come from the residuals, which read only unknowns and their derivatives: no output
@@ -541,7 +546,7 @@ static void ev_modes(mp_system *s, events *E, double t, const double *x, const d
 /* The modes at t inside the last step, interpolating only the unknowns they read. */
 static void ev_modes_at(mp_system *s, events *E, const bdf *b, double t, double *out) {
   const item_prog *ip = E->prog;
-  if (ip->nread < 0 || (E->sl && E->sliding)) { /* sliding: the slot reads sigma too */
+  if (ip->nread < 0 || E->sl_k > 0) { /* sliding: the slot reads the sigmas too */
     bdf_interp(b, t, E->xs, E->xds);
     ev_modes(s, E, t, E->xs, E->xds, out);
     return;
@@ -817,166 +822,287 @@ static void four_finish(const fourier *F, mp_table *four) {
 
 /* ---- sliding modes (slide.h) ------------------------------------------------------------------------ */
 
-/* What the run follows: the original system, a sliding mode (the augmented system with sigma
- * free and g = 0), or the augmented system with sigma held at +-1 right after leaving the
- * surface, until g is on that side (then the original system takes over). */
-enum { SL_NONE, SL_SLIDE, SL_FORCED };
-
-typedef struct slide_ent {
+/* A switching function the run met with no consistent branch on either side. */
+typedef struct slide_fn {
   xnode *g;
-  slide_sys *sys;       /* NULL: the model's expressions do not jump with g (nothing to slide on) */
-  bdf *b;               /* its integrator */
-  unsigned char *mask;  /* per mode slot (n + 1): the mode jumps with the sign of g */
-  unsigned char *errmask; /* the unknowns in the local error test: the states, and sigma */
-  char *text;           /* the discontinuous expression as written, for messages */
+  int ok;                 /* something in the model jumps with its sign: a sliding mode can be followed */
+  unsigned char *mask;    /* per mode slot (n + 1): the mode jumps with the sign of g */
+  char *text;             /* the discontinuous expression as written, for messages */
   int warned, nends;
-} slide_ent;
+} slide_fn;
 
+/* The augmented system of the switching functions followed at the same time (built once per set). */
+typedef struct slide_set {
+  int k, fn[SLIDE_MAX];   /* indices into slider.fns, ascending; the sigma of fn[i] is unknown n + i */
+  slide_sys *sys;
+  bdf *b;                 /* its integrator */
+  unsigned char *mask;    /* the union of the members' masks */
+  unsigned char *errmask; /* the unknowns in the local error test: the states, and the sigmas */
+} slide_set;
+
+/* What the run follows: the original system (cur = -1) or the augmented system of a set. A member
+ * slides (sigma free, g = 0) or, right after leaving its surface, has its branch held (sigma =
+ * side) until g is on that side; then it leaves the set. */
 typedef struct slider {
-  VEC(slide_ent) ents;
-  int cur;              /* the entry followed, -1 when none */
-  int state;
-  double side;          /* SL_FORCED: the branch held (sigma = side) */
+  VEC(slide_fn) fns;
+  VEC(slide_set) sets;
+  int cur;
+  unsigned char free_[SLIDE_MAX];
+  double side[SLIDE_MAX];
 } slider;
 
-/* The entry of the switching function of mode k, built on first use; -1 when the mode cannot
+/* The entry of the switching function of mode k, made on first use; -1 when the mode cannot
  * slide. */
-static int slider_get(slider *SL, mp_system *s, events *E, const scanner *S, int k, tctx *c, const bdf_opts *bo) {
+static int slider_fn(slider *SL, mp_system *s, const events *E, const scanner *S, int k) {
   xpool *p = s->pool;
   xnode *g = slide_switching_fn(p, S->modes.v[k]);
   if (!g) return -1;
-  for (int i = 0; i < SL->ents.n; i++)
-    if (SL->ents.v[i].g == g) return SL->ents.v[i].sys ? i : -1;
-  slide_ent e;
-  memset(&e, 0, sizeof e);
-  e.g = g;
-  e.sys = slide_build(s, g);
+  for (int i = 0; i < SL->fns.n; i++)
+    if (SL->fns.v[i].g == g) return SL->fns.v[i].ok ? i : -1;
+  slide_fn f;
+  memset(&f, 0, sizeof f);
+  f.g = g;
+  f.ok = slide_affects(s, g);
   strbuf sb = {0};
   x_print(p, S->mode_src.v[k], &sb, model_xname, (void *)s->m);
-  e.text = sb_take(&sb);
-  if (e.sys) {
-    mp_system *a = e.sys->a;
-    /* sigma takes part in the error test: it is algebraic (index 2 when g is a state), but it is
-     * what the friction force or relay output shows while the states sit still, and its
-     * interpolant between steps must be as good as the states' */
-    e.errmask = xmalloc((size_t)a->n);
-    memcpy(e.errmask, a->differential, (size_t)a->n);
-    e.errmask[a->n - 1] = 1;
-    bdf_problem bp = {a->n, c, cb_residual, cb_setup, cb_solve, e.errmask};
-    e.b = bdf_new(&bp, bo);
-    e.mask = xcalloc((size_t)E->n + 1, 1);
+  f.text = sb_take(&sb);
+  if (f.ok) {
+    f.mask = xcalloc((size_t)E->n + 1, 1);
     int nmemo = xpool_count(p);
     xnode **memo = xcalloc((size_t)nmemo + 1, sizeof(xnode *));
-    xnode *sigma = x_var(p, a->unk_var[a->n - 1]);
-    for (int j = 0; j < E->n; j++) e.mask[j] = slide_subst(p, S->modes.v[j], g, sigma, memo, nmemo) != S->modes.v[j];
+    xnode *sigma = x_var(p, s->nvars);
+    for (int j = 0; j < E->n; j++) f.mask[j] = slide_subst(p, S->modes.v[j], g, sigma, memo, nmemo) != S->modes.v[j];
     free(memo);
   }
-  vec_push(SL->ents, e);
-  return e.sys ? SL->ents.n - 1 : -1;
+  vec_push(SL->fns, f);
+  return f.ok ? SL->fns.n - 1 : -1;
 }
 
-static void slider_use(slider *SL, int i, int state, double side, tctx *c, events *E, const mp_system *s) {
-  slide_ent *e = &SL->ents.v[i];
+/* The set of switching functions fn[0..k) (ascending), built on first use. */
+static int slider_set(slider *SL, mp_system *s, const events *E, tctx *c, const bdf_opts *bo, const int *fn, int k) {
+  for (int i = 0; i < SL->sets.n; i++)
+    if (SL->sets.v[i].k == k && memcmp(SL->sets.v[i].fn, fn, sizeof(int) * (size_t)k) == 0) return i;
+  slide_set e;
+  memset(&e, 0, sizeof e);
+  e.k = k;
+  xnode *g[SLIDE_MAX] = {0};
+  for (int i = 0; i < k; i++) {
+    e.fn[i] = fn[i];
+    g[i] = SL->fns.v[fn[i]].g;
+  }
+  e.sys = slide_build(s, g, k);
+  mp_system *a = e.sys->a;
+  /* the sigmas take part in the error test: algebraic (index 2 when g is a state), but they are
+   * what a friction force or a relay output shows while the states sit still, and their
+   * interpolant between steps must be as good as the states' */
+  e.errmask = xmalloc((size_t)a->n);
+  memcpy(e.errmask, a->differential, (size_t)a->n);
+  for (int i = 0; i < k; i++) e.errmask[s->n + i] = 1;
+  bdf_problem bp = {a->n, c, cb_residual, cb_setup, cb_solve, e.errmask};
+  e.b = bdf_new(&bp, bo);
+  e.mask = xcalloc((size_t)E->n + 1, 1);
+  for (int i = 0; i < k; i++)
+    for (int j = 0; j < E->n; j++) e.mask[j] |= SL->fns.v[fn[i]].mask[j];
+  vec_push(SL->sets, e);
+  return SL->sets.n - 1;
+}
+
+/* Points the run (its context c, the event watch E) at what SL follows. */
+static void slider_apply(slider *SL, tctx *c, events *E, mp_system *s, linsolve *ls) {
+  if (SL->cur < 0) {
+    c->s = s;
+    c->n = s->n;
+    c->ls = ls;
+    E->sl_k = 0;
+    E->masked = E->nomask;
+    return;
+  }
+  slide_set *e = &SL->sets.v[SL->cur];
   mp_system *a = e->sys->a;
-  a->vals[e->sys->var_w] = state == SL_SLIDE ? 1 : 0;
-  a->vals[e->sys->var_sb] = side;
+  for (int i = 0; i < e->k; i++) {
+    a->vals[e->sys->var_w[i]] = SL->free_[i] ? 1 : 0;
+    a->vals[e->sys->var_sb[i]] = SL->free_[i] ? 0 : SL->side[i];
+  }
   a->delay = s->delay;
   a->delay_user = s->delay_user;
   c->s = a;
   c->n = a->n;
   c->ls = e->sys->ls;
-  E->sl = e->sys;
-  E->sliding = state == SL_SLIDE;
+  E->sl_n = s->n;
+  E->sl_k = e->k;
+  E->sl_free = SL->free_;
   E->masked = e->mask;
-  SL->cur = i;
-  SL->state = state;
-  SL->side = side;
 }
 
-static void slider_off(slider *SL, tctx *c, events *E, mp_system *s, linsolve *ls) {
-  c->s = s;
-  c->n = s->n;
-  c->ls = ls;
-  E->sl = NULL;
-  E->sliding = 0;
-  E->masked = E->nomask;
-  SL->cur = -1;
-  SL->state = SL_NONE;
+/* Makes set `to` (-1: none) the one followed, its members in the states fr and sd, and moves the
+ * sigmas of x and xd (NULL: none) from their places in the current layout to those in the new
+ * one; a new member's sigma starts at 0 when free, at its side when held, with rate 0. */
+static void slider_switch(slider *SL, int to, const unsigned char *fr, const double *sd, int n, double *x, double *xd) {
+  double ox[SLIDE_MAX], oxd[SLIDE_MAX];
+  int ok_ = SL->cur >= 0 ? SL->sets.v[SL->cur].k : 0, ofn[SLIDE_MAX];
+  for (int i = 0; i < ok_; i++) {
+    ofn[i] = SL->sets.v[SL->cur].fn[i];
+    ox[i] = x[n + i];
+    oxd[i] = xd ? xd[n + i] : 0;
+  }
+  int k = to >= 0 ? SL->sets.v[to].k : 0;
+  unsigned char nf[SLIDE_MAX];
+  double ns[SLIDE_MAX];
+  for (int i = 0; i < k; i++) {
+    nf[i] = fr[i];
+    ns[i] = sd[i];
+  }
+  for (int i = 0; i < k; i++) {
+    int f = SL->sets.v[to].fn[i], j = 0;
+    while (j < ok_ && ofn[j] != f) j++;
+    x[n + i] = j < ok_ ? ox[j] : nf[i] ? 0 : ns[i];
+    if (xd) xd[n + i] = j < ok_ ? oxd[j] : 0;
+  }
+  SL->cur = to;
+  for (int i = 0; i < k; i++) {
+    SL->free_[i] = nf[i];
+    SL->side[i] = ns[i];
+  }
 }
 
-/* Enters a sliding mode on the switching function of mode k at time t from x0 (n + 1 long; the
- * first n are the solution): consistent values of the sliding system into xc, y. Returns the
- * entry, or -1 with *why (and the sliding system left) when it cannot be followed. */
-static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system *s, events *E, const scanner *S,
-                        int k, tctx *c, const bdf_opts *bo, double t, double h, double *x0, double *xc, double *y,
-                        double rtol, double atol, mp_stats *st, const char **why, double *sig) {
-  int ei = slider_get(SL, s, E, S, k, c, bo);
-  if (ei < 0) {
-    *why = "the expression is not one whose two branches can be combined";
-    return -1;
-  }
-  int n = s->n;
-  slider_use(SL, ei, SL_SLIDE, 0, c, E, s);
-  x0[n] = 0;
-  char *m2 = NULL;
-  int rc = consistent(c, t, h, x0, xc, y, NULL, rtol, atol, st, &m2);
-  free(m2);
-  if (rc || !(fabs(xc[n]) <= 1 + 1e-6)) {
-    *why = rc ? "the sliding system has no consistent values either" : "its equivalent value lies outside [-1, 1]";
-    *sig = rc ? NAN : xc[n];
-    slider_off(SL, c, E, s, run->ls);
-    return -1;
-  }
-  slide_ent *e = &SL->ents.v[ei];
-  if (!e->warned && !run->quiet) {
-    strbuf gs = {0};
-    x_print(s->pool, e->g, &gs, model_xname, (void *)s->m);
-    mp_loc none = {NULL, 0, 0};
-    diag_warning(run->d, none, "section %d: sliding mode from time %.10g: '%s' has no consistent branch on either side "
-                 "of %s = 0 (the dynamics push the solution back from both sides); the run follows the surface "
-                 "with its equivalent (Filippov) value", sec->index, t, e->text, sb_str(&gs));
-    sb_free(&gs);
-  }
-  e->warned = 1;
-  return ei;
+/* Whether any member slides (its sigma free). */
+static int slider_any_free(const slider *SL) {
+  if (SL->cur < 0) return 0;
+  for (int i = 0; i < SL->sets.v[SL->cur].k; i++)
+    if (SL->free_[i]) return 1;
+  return 0;
 }
 
 /* The table's record of a sliding mode: opened on entry, closed on exit. */
-static void slide_record_open(mp_table *tab, const slide_ent *e, double t) {
-  mp_slide r = {xstrdup(e->text), t, NAN};
+static void slide_record_open(mp_table *tab, const slide_fn *f, double t) {
+  mp_slide r = {xstrdup(f->text), t, NAN};
   vec_push(tab->slides, r);
 }
 
-static void slide_record_close(mp_table *tab, double t) {
-  if (tab->slides.n && isnan(tab->slides.v[tab->slides.n - 1].to)) tab->slides.v[tab->slides.n - 1].to = t;
+static void slide_record_close(mp_table *tab, const slide_fn *f, double t) {
+  for (int i = tab->slides.n - 1; i >= 0; i--)
+    if (isnan(tab->slides.v[i].to) && strcmp(tab->slides.v[i].text, f->text) == 0) {
+      tab->slides.v[i].to = t;
+      return;
+    }
 }
 
-/* The value and rate of sigma at the start of a sliding phase. consistent() gives algebraic
- * unknowns their value at t + h and no derivative, but sigma is in the error test, and a start
- * that is off by h*sigma' or assumes sigma constant fails the test until the step is tiny; an
- * implicit Euler step of 1000 h from the consistent values gives its slope to a few digits, all
- * the predictor needs, and with it the value at t. */
-static void slider_rate(tctx *c, double t, double h, double *xc, double *y, double rtol, double atol,
-                        mp_stats *st) {
+/* Enters a sliding mode on the switching function of mode k at time t from x0 (in the layout of
+ * what is followed now), adding it to the set followed: consistent values of the new set's
+ * system into xc, y. Returns the switching function's entry, or -1 with *why (and what was
+ * followed before restored) when it cannot be followed. */
+static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system *s, events *E, const scanner *S,
+                        int k, tctx *c, const bdf_opts *bo, double t, double h, double *x0, double *xc, double *y,
+                        double rtol, double atol, mp_stats *st, const char **why, double *sig) {
+  int fi = slider_fn(SL, s, E, S, k);
+  if (fi < 0) {
+    *why = "the expression is not one whose two branches can be combined";
+    return -1;
+  }
+  int n = s->n, cur = SL->cur, kc = cur >= 0 ? SL->sets.v[cur].k : 0;
+  if (kc >= SLIDE_MAX) {
+    *why = "16 sliding modes are followed already (the most at one time)";
+    return -1;
+  }
+  int fn[SLIDE_MAX], kn = 0, pos = -1;
+  unsigned char fr[SLIDE_MAX], ofr[SLIDE_MAX];
+  double sd[SLIDE_MAX], osd[SLIDE_MAX];
+  for (int i = 0; i < kc; i++) {
+    ofr[i] = SL->free_[i];
+    osd[i] = SL->side[i];
+  }
+  for (int i = 0; i <= kc; i++) {
+    int f = i < kc ? SL->sets.v[cur].fn[i] : -1;
+    if (pos < 0 && (i == kc || f > fi)) {
+      pos = kn;
+      fn[kn] = fi;
+      fr[kn] = 1;
+      sd[kn++] = 0;
+    }
+    if (i < kc) {
+      fn[kn] = f;
+      fr[kn] = SL->free_[i];
+      sd[kn++] = SL->side[i];
+    }
+  }
+  int to = slider_set(SL, s, E, c, bo, fn, kn);
+  slider_switch(SL, to, fr, sd, n, x0, NULL);
+  slider_apply(SL, c, E, s, run->ls);
+  char *m2 = NULL;
+  int rc = consistent(c, t, h, x0, xc, y, NULL, rtol, atol, st, &m2);
+  free(m2);
+  if (rc || !(fabs(xc[n + pos]) <= 1 + 1e-6)) {
+    *why = rc ? "the sliding system has no consistent values either" : "its equivalent value lies outside [-1, 1]";
+    *sig = rc ? NAN : xc[n + pos];
+    slider_switch(SL, cur, ofr, osd, n, x0, NULL);
+    slider_apply(SL, c, E, s, run->ls);
+    return -1;
+  }
+  slide_fn *f = &SL->fns.v[fi];
+  if (!f->warned && !run->quiet) {
+    strbuf gs = {0};
+    x_print(s->pool, f->g, &gs, model_xname, (void *)s->m);
+    mp_loc none = {NULL, 0, 0};
+    diag_warning(run->d, none, "section %d: sliding mode from time %.10g: '%s' has no consistent branch on either side "
+                 "of %s = 0 (the dynamics push the solution back from both sides); the run follows the surface "
+                 "with its equivalent (Filippov) value", sec->index, t, f->text, sb_str(&gs));
+    sb_free(&gs);
+  }
+  f->warned = 1;
+  return fi;
+}
+
+/* Member i of the set followed leaves it (its branch was held and g is now on that side): the
+ * set without it, or the original system. x, xd (the solution in the current layout) are moved
+ * to the new one. Returns the integrator of what is followed now. */
+static bdf *slider_leave(slider *SL, int i, mp_system *s, const events *E, tctx *c, const bdf_opts *bo, bdf *b_main,
+                         double *x, double *xd) {
+  const slide_set *e = &SL->sets.v[SL->cur];
+  int fn[SLIDE_MAX], kn = 0;
+  unsigned char fr[SLIDE_MAX];
+  double sd[SLIDE_MAX];
+  for (int j = 0; j < e->k; j++)
+    if (j != i) {
+      fn[kn] = e->fn[j];
+      fr[kn] = SL->free_[j];
+      sd[kn++] = SL->side[j];
+    }
+  int to = kn ? slider_set(SL, s, E, c, bo, fn, kn) : -1;
+  slider_switch(SL, to, fr, sd, s->n, x, xd);
+  return to >= 0 ? SL->sets.v[to].b : b_main;
+}
+
+/* The value and rate of the free sigmas at the start of a sliding phase. consistent() gives
+ * algebraic unknowns their value at t + h and no derivative, but the sigmas are in the error
+ * test, and a start that is off by h*sigma' or assumes sigma constant fails the test until the
+ * step is tiny; an implicit Euler step of 1000 h from the consistent values gives their slopes
+ * to a few digits, all the predictor needs, and with them the values at t. */
+static void slider_rate(const slider *SL, tctx *c, int n, double t, double h, double *xc, double *y, double rtol,
+                        double atol, mp_stats *st) {
   int na = c->n;
   double *y2 = xmalloc(sizeof(double) * (size_t)(na + 1));
   char *m2 = NULL;
-  if (!euler_step(c, t, 1e3 * h, xc, y2, rtol, atol, st, &m2)) {
-    y[na - 1] = y2[na - 1];
-    xc[na - 1] -= h * y2[na - 1];
-  }
+  if (!euler_step(c, t, 1e3 * h, xc, y2, rtol, atol, st, &m2))
+    for (int i = n; i < na; i++)
+      if (SL->free_[i - n]) {
+        y[i] = y2[i];
+        xc[i] -= h * y2[i];
+      }
   free(m2);
   free(y2);
 }
 
-/* The note that a sliding mode ended (the first five times per switching function). */
-static void slider_note_end(slider *SL, mp_run *run, const m_section *sec, mp_table *tab, double t, double side) {
-  slide_ent *e = &SL->ents.v[SL->cur];
-  slide_record_close(tab, t);
-  if (run->quiet || ++e->nends > 5) return;
+/* Member i's sliding mode ends (its sigma reached side): its branch is held from here. The note
+ * says so the first five times per switching function. */
+static void slider_end(slider *SL, int i, double side, mp_run *run, const m_section *sec, mp_table *tab, double t) {
+  slide_fn *f = &SL->fns.v[SL->sets.v[SL->cur].fn[i]];
+  SL->free_[i] = 0;
+  SL->side[i] = side;
+  slide_record_close(tab, f, t);
+  if (run->quiet || ++f->nends > 5) return;
   mp_loc none = {NULL, 0, 0};
   diag_note(run->d, none, "section %d: the sliding mode on '%s' ends at time %.10g (its equivalent value reached %g)%s",
-            sec->index, e->text, t, side, e->nends == 5 ? "; further ends of it are not noted" : "");
+            sec->index, f->text, t, side, f->nends == 5 ? "; further ends of it are not noted" : "");
 }
 
 int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, item_prog *fip, mp_table *four) {
@@ -990,11 +1116,12 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   mp_stats *st = &tab->stats;
   tctx c = {run, s, n, fmax(1e-13 * T, 8e-16 * fmax(fabs(t0), fabs(tf))), NAN, NULL, run->ls};
   form_lin_prepare(s); /* a linear system evaluates its residual as a sparse product */
-  c.r = xcalloc((size_t)n + 2, sizeof(double));
-  /* n + 1 unknowns while a sliding mode is followed (the first n are the original ones) */
-  double *x0 = xcalloc((size_t)n + 2, sizeof(double)), *xc = xcalloc((size_t)n + 2, sizeof(double));
-  double *y = xcalloc((size_t)n + 2, sizeof(double)), *xi = xcalloc((size_t)n + 2, sizeof(double));
-  double *xdi = xcalloc((size_t)n + 2, sizeof(double)), *row = xcalloc((size_t)(2 * ip->n) + 2, sizeof(double));
+  /* up to n + SLIDE_MAX unknowns while sliding modes are followed (the first n are the original ones) */
+  size_t nx = (size_t)n + SLIDE_MAX + 1;
+  c.r = xcalloc(nx, sizeof(double));
+  double *x0 = xcalloc(nx, sizeof(double)), *xc = xcalloc(nx, sizeof(double));
+  double *y = xcalloc(nx, sizeof(double)), *xi = xcalloc(nx, sizeof(double));
+  double *xdi = xcalloc(nx, sizeof(double)), *row = xcalloc((size_t)(2 * ip->n) + 2, sizeof(double));
   unsigned char *given = xcalloc((size_t)n + 1, 1), *jumped = xcalloc((size_t)n + 1, 1);
   char *msg = NULL;
   int status = 0;
@@ -1082,8 +1209,8 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     EV.n = modes->n;
     EV.at_start = xcalloc((size_t)EV.n + 1, sizeof(double));
     EV.probe = xcalloc((size_t)EV.n + 1, sizeof(double));
-    EV.xs = xcalloc((size_t)n + 2, sizeof(double));
-    EV.xds = xcalloc((size_t)n + 2, sizeof(double));
+    EV.xs = xcalloc(nx, sizeof(double));
+    EV.xds = xcalloc(nx, sizeof(double));
     EV.window_t = xcalloc((size_t)EV.n + 1, sizeof(double));
     for (int k = 0; k < EV.n; k++) EV.window_t[k] = -INFINITY;
     EV.window_n = xcalloc((size_t)EV.n + 1, sizeof(int));
@@ -1169,28 +1296,28 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (hlast > 0) hbefore = hlast;
     if (trace) fprintf(stderr, "trace: step %.12g -> %.12g (tstop %.12g) rc %d order %d%s\n", tprev, t, tstop, rc,
                        bdf_get_stats(b)->order, forced ? " event predicted" : "");
-    if (rc < 0 && modes && SL.state == SL_NONE) {
+    if (rc < 0 && modes) {
       /* a start exactly on a sliding surface (a block at rest under a force below its friction):
        * no step gets past it on either branch; slide on a switching function that is zero here */
       double ta = bdf_t(b);
-      memcpy(x0, bdf_x(b), sizeof(double) * (size_t)n);
-      memcpy(xdi, bdf_xd(b), sizeof(double) * (size_t)n);
+      memcpy(x0, bdf_x(b), sizeof(double) * (size_t)c.n);
+      memcpy(xdi, bdf_xd(b), sizeof(double) * (size_t)c.n);
       form_set(s, ta, x0, xdi);
       xeval ev = {s->vals, ta, s->delay, s->delay_user};
-      int ei = -1;
-      for (int k = 0; k < EV.n && ei < 0; k++) {
+      int fi = -1;
+      for (int k = 0; k < EV.n && fi < 0; k++) {
         xnode *g = slide_switching_fn(s->pool, S.modes.v[k]);
-        if (!g || !(fabs(x_eval(s->pool, g, &ev)) <= atol)) continue;
+        if (!g || EV.masked[k] || !(fabs(x_eval(s->pool, g, &ev)) <= atol)) continue;
         const char *why = NULL;
         double sig = NAN;
-        ei = slider_enter(&SL, run, sec, s, &EV, &S, k, &c, &bo, ta, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
+        fi = slider_enter(&SL, run, sec, s, &EV, &S, k, &c, &bo, ta, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
         form_set(s, ta, x0, xdi);
       }
-      if (ei >= 0) {
-        b = SL.ents.v[ei].b;
+      if (fi >= 0) {
+        b = SL.sets.v[SL.cur].b;
         if (H.s) H.b = b;
-        slide_record_open(tab, &SL.ents.v[ei], ta);
-        slider_rate(&c, ta, h_init, xc, y, rtol, atol, st);
+        slide_record_open(tab, &SL.fns.v[fi], ta);
+        slider_rate(&SL, &c, n, ta, h_init, xc, y, rtol, atol, st);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
         bdf_init(b, ta, xc, y, hre);
@@ -1273,48 +1400,59 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (!event) {
       if (modes) ev_accept(s, &EV, b, tprev, t);
       if (H.s) hist_add(&H, t, bdf_x(b), bdf_xd(b));
-      if (SL.state == SL_FORCED && hlast > 0) {
-        /* just off the surface, with the branch held: the original system takes over once g is
+      if (SL.cur >= 0 && hlast > 0) {
+        /* a member just off its surface, with its branch held: it leaves the set once its g is
          * on the branch's side; g moving back (a graze) puts the solution on the surface again */
-        slide_ent *se_ = &SL.ents.v[SL.cur];
-        int na = c.n;
-        memcpy(x0, bdf_x(b), sizeof(double) * (size_t)na);
-        double gv = slide_g(se_->sys, t, bdf_x(b), bdf_xd(b));
+        const slide_set *se_ = &SL.sets.v[SL.cur];
+        double gv[SLIDE_MAX], gm[SLIDE_MAX];
+        slide_g(se_->sys, t, bdf_x(b), bdf_xd(b), gv);
         bdf_interp(b, t - 0.5 * hlast, xi, xdi);
-        double gm = slide_g(se_->sys, t - 0.5 * hlast, xi, xdi);
+        slide_g(se_->sys, t - 0.5 * hlast, xi, xdi, gm);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
-        if (gv * SL.side > 0) {
-          slider_off(&SL, &c, &EV, s, run->ls);
-          char *m2 = NULL;
-          if (consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2)) {
+        for (int i = 0; i < se_->k; i++) {
+          if (SL.free_[i]) continue;
+          if (gv[i] * SL.side[i] > 0) {
+            memcpy(x0, bdf_x(b), sizeof(double) * (size_t)c.n);
+            memcpy(xdi, bdf_xd(b), sizeof(double) * (size_t)c.n);
+            b = slider_leave(&SL, i, s, &EV, &c, &bo, b_main, x0, xdi);
+            slider_apply(&SL, &c, &EV, s, run->ls);
+            char *m2 = NULL;
+            if (consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2)) {
+              memcpy(xc, x0, sizeof(double) * (size_t)c.n);
+              memcpy(y, xdi, sizeof(double) * (size_t)c.n);
+            }
             free(m2);
-            memcpy(xc, bdf_x(b), sizeof(double) * (size_t)n);
-            memcpy(y, bdf_xd(b), sizeof(double) * (size_t)n);
-          }
-          b = b_main;
-          bdf_init(b, t, xc, y, hre);
-          for (int i = 0; i < n; i++) EV.xs[i] = xc[i] + h_init * y[i];
-          ev_modes(s, &EV, t + h_init, EV.xs, y, EV.at_start);
-          if (H.s) H.b = b;
-          hlast = 0;
-        } else if ((gv - gm) * SL.side < 0) {
-          double side = SL.side;
-          slider_use(&SL, SL.cur, SL_SLIDE, 0, &c, &EV, s);
-          char *m2 = NULL;
-          if (!consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2) && fabs(xc[n]) <= 1 + 1e-6) {
-            slider_rate(&c, t, h_init, xc, y, rtol, atol, st);
-            slide_record_open(tab, se_, t);
-            st->events++;
-            vec_push(tab->event_times, t);
             bdf_init(b, t, xc, y, hre);
-            for (int i = 0; i < c.n; i++) EV.xs[i] = xc[i] + h_init * y[i];
+            for (int j = 0; j < c.n; j++) EV.xs[j] = xc[j] + h_init * y[j];
             ev_modes(s, &EV, t + h_init, EV.xs, y, EV.at_start);
+            if (H.s) H.b = b;
             hlast = 0;
-          } else {
-            slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
+            break;
           }
-          free(m2);
+          if ((gv[i] - gm[i]) * SL.side[i] < 0) {
+            double side = SL.side[i];
+            memcpy(x0, bdf_x(b), sizeof(double) * (size_t)c.n);
+            SL.free_[i] = 1;
+            slider_apply(&SL, &c, &EV, s, run->ls);
+            char *m2 = NULL;
+            if (!consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2) && fabs(xc[n + i]) <= 1 + 1e-6) {
+              free(m2);
+              slider_rate(&SL, &c, n, t, h_init, xc, y, rtol, atol, st);
+              slide_record_open(tab, &SL.fns.v[se_->fn[i]], t);
+              st->events++;
+              vec_push(tab->event_times, t);
+              bdf_init(b, t, xc, y, hre);
+              for (int j = 0; j < c.n; j++) EV.xs[j] = xc[j] + h_init * y[j];
+              ev_modes(s, &EV, t + h_init, EV.xs, y, EV.at_start);
+              hlast = 0;
+              break;
+            }
+            free(m2);
+            SL.free_[i] = 0;
+            SL.side[i] = side;
+            slider_apply(&SL, &c, &EV, s, run->ls);
+          }
         }
       }
       continue;
@@ -1329,7 +1467,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       bdf_interp(b, te, x0, NULL);
     } else {
       if (rows_here) add_row(tab, s, ip, trow, t - c.delta, bdf_x(b), bdf_xd(b), row);
-      memcpy(x0, bdf_x(b), sizeof(double) * (size_t)n);
+      memcpy(x0, bdf_x(b), sizeof(double) * (size_t)c.n);
     }
     st->events++;
     vec_push(tab->event_times, tend);
@@ -1338,38 +1476,44 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       ev_modes_at(s, &EV, b, te, EV.probe);
       kch = ev_differs(&EV, EV.at_start, EV.probe);
     }
-    if (SL.state == SL_SLIDE && kch == EV.n) {
-      /* sigma reached an end of [-1, 1]: the solution leaves the surface on that side */
-      double side = x0[n] > 0 ? 1 : -1;
-      slider_note_end(&SL, run, sec, tab, tend, side);
-      slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
-      x0[n] = side;
+    if (SL.cur >= 0 && kch == EV.n) {
+      /* a sigma reached an end of [-1, 1]: the solution leaves that surface on that side */
+      int slot = (int)EV.probe[EV.n], i = (slot > 0 ? slot : -slot) - 1;
+      if (i >= 0 && i < SL.sets.v[SL.cur].k && SL.free_[i]) {
+        double side = slot > 0 ? 1 : -1;
+        slider_end(&SL, i, side, run, sec, tab, tend);
+        slider_apply(&SL, &c, &EV, s, run->ls);
+        x0[n + i] = side;
+      }
     }
     int crc = consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg);
-    if (!crc && SL.state == SL_SLIDE && !(fabs(xc[n]) <= 1 + 1e-9)) {
-      /* another event asks more than either branch gives: off the surface at once */
-      double side = xc[n] > 0 ? 1 : -1;
-      slider_note_end(&SL, run, sec, tab, tend, side);
-      slider_use(&SL, SL.cur, SL_FORCED, side, &c, &EV, s);
-      x0[n] = side;
+    for (int pass = 0; !crc && SL.cur >= 0 && pass < SLIDE_MAX; pass++) {
+      /* another event asks more than either branch gives: off that surface at once */
+      int i = -1;
+      for (int j = 0; j < SL.sets.v[SL.cur].k && i < 0; j++)
+        if (SL.free_[j] && !(fabs(xc[n + j]) <= 1 + 1e-9)) i = j;
+      if (i < 0) break;
+      double side = xc[n + i] > 0 ? 1 : -1;
+      slider_end(&SL, i, side, run, sec, tab, tend);
+      slider_apply(&SL, &c, &EV, s, run->ls);
+      x0[n + i] = side;
       crc = consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg);
     }
     const char *why = NULL;
     double sig = NAN;
-    if (crc && kch >= 0 && kch < EV.n && SL.state == SL_NONE) {
+    if (crc && kch >= 0 && kch < EV.n) {
       /* no consistent branch on either side: the dynamics push the solution back onto the
-       * switching surface from both sides, a sliding mode; follow it (Filippov) */
-      int ei = slider_enter(&SL, run, sec, s, &EV, &S, kch, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
-      if (ei >= 0) {
-        slide_record_open(tab, &SL.ents.v[ei], tend);
+       * switching surface from both sides, a sliding mode; follow it (Filippov), beside any
+       * followed already */
+      int fi = slider_enter(&SL, run, sec, s, &EV, &S, kch, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
+      if (fi >= 0) {
+        slide_record_open(tab, &SL.fns.v[fi], tend);
         crc = 0;
         free(msg);
         msg = NULL;
-        b = SL.ents.v[ei].b;
+        b = SL.sets.v[SL.cur].b;
         if (H.s) H.b = b;
       }
-    } else if (crc && kch >= 0 && kch < EV.n && SL.state != SL_NONE) {
-      why = "the run already follows a sliding mode on another switching function (one at a time is supported)";
     }
     if (crc) {
       if (kch >= 0 && kch < EV.n) {
@@ -1387,7 +1531,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       status = 1;
       break;
     }
-    if (SL.state == SL_SLIDE) slider_rate(&c, tend, h_init, xc, y, rtol, atol, st);
+    if (slider_any_free(&SL)) slider_rate(&SL, &c, n, tend, h_init, xc, y, rtol, atol, st);
     /* restart with a step like the last ones, cut well down: the dynamics on the new branch may be
      * much faster (a stiff contact), and the error test shrinks a too long step in a few tries,
      * while growing a too short one takes dozens of steps */
@@ -1439,15 +1583,15 @@ done:
     free(F.f);
   }
   st->factorizations = ls_factor_count(run->ls) + ls_refactor_count(run->ls);
-  for (int i = -1; i < SL.ents.n; i++) {
-    const bdf *bb = i < 0 ? b_main : SL.ents.v[i].b;
+  for (int i = -1; i < SL.sets.n; i++) {
+    const bdf *bb = i < 0 ? b_main : SL.sets.v[i].b;
     if (!bb) continue;
     const bdf_stats *bs = bdf_get_stats(bb);
     st->steps += bs->steps;
     st->rejected += bs->rejected;
     st->newton_iters += bs->newton_iters;
     st->residuals += bs->residuals;
-    if (i >= 0) st->factorizations += ls_factor_count(SL.ents.v[i].sys->ls) + ls_refactor_count(SL.ents.v[i].sys->ls);
+    if (i >= 0) st->factorizations += ls_factor_count(SL.sets.v[i].sys->ls) + ls_refactor_count(SL.sets.v[i].sys->ls);
   }
   st->wall_seconds += now_s() - wall0;
   if (status) {
@@ -1457,14 +1601,18 @@ done:
     free(msg);
   }
   bdf_free(b_main);
-  for (int i = 0; i < SL.ents.n; i++) {
-    bdf_free(SL.ents.v[i].b);
-    slide_free(SL.ents.v[i].sys);
-    free(SL.ents.v[i].mask);
-    free(SL.ents.v[i].errmask);
-    free(SL.ents.v[i].text);
+  for (int i = 0; i < SL.sets.n; i++) {
+    bdf_free(SL.sets.v[i].b);
+    slide_free(SL.sets.v[i].sys);
+    free(SL.sets.v[i].mask);
+    free(SL.sets.v[i].errmask);
   }
-  vec_free(SL.ents);
+  vec_free(SL.sets);
+  for (int i = 0; i < SL.fns.n; i++) {
+    free(SL.fns.v[i].mask);
+    free(SL.fns.v[i].text);
+  }
+  vec_free(SL.fns);
   items_free(modes);
   free(EV.at_start);
   free(EV.probe);

@@ -566,9 +566,10 @@ static void test_sliding_mode_repeats(void) {
   ev_free(&x);
 }
 
-/* Two sliding functions at once are not followed: x' = -sgn(x), y' = -sgn(y) from 1 and 2; x
- * slides from t = 1, and at t = 2 y reaches its surface too. The run stops there saying so
- * (the rows up to t = 2 are kept, x = 0 on them). */
+/* Two sliding modes at once: x' = -sgn(x), y' = -sgn(y) from 1 and 2. x slides from t = 1; at
+ * t = 2 y reaches its surface too and the run follows both (one augmented system with two
+ * equivalent values): x = max(1 - t, 0), y = max(2 - t, 0), exact for every order (1e-9 on the
+ * lines, the surfaces held to 1e-6), two sliding phases recorded, neither ending. */
 static void test_sliding_mode_two(void) {
   evrun x;
   int rc = ev_run(&x, "*SYSTEM;\n"
@@ -576,10 +577,48 @@ static void test_sliding_mode_two(void) {
                       "BI2 y = -sgn(y);\n"
                       "*TR; TR 0 3; IC x = 1, y = 2;\n"
                       "PRINT(30) x, y;\n");
-  CHECK(rc != 0);
-  CHECK(x.t && x.t->message && strstr(x.t->message, "sgn(y)") && strstr(x.t->message, "one at a time"));
+  CHECK(rc == 0);
+  CHECK(x.t && !x.t->failed);
+  CHECK_NEAR(val(&x, 0.5, 1), 0.5, 1e-9, 0);
   CHECK_NEAR(val(&x, 1.5, 1), 0, 1e-6, 0);
   CHECK_NEAR(val(&x, 1.5, 2), 0.5, 1e-9, 0);
+  CHECK_NEAR(val(&x, 2.5, 1), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 2.5, 2), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 3.0, 2), 0, 1e-6, 0);
+  CHECK(nwarnings_with(&x, "sliding mode from time 1:") == 1);
+  CHECK(nwarnings_with(&x, "sliding mode from time 2:") == 1);
+  CHECK(x.t && x.t->slides.n == 2);
+  CHECK(x.t && x.t->slides.n == 2 && strcmp(x.t->slides.v[0].text, "sgn(x)") == 0 &&
+        fabs(x.t->slides.v[0].from - 1) <= 1e-9 && isnan(x.t->slides.v[0].to));
+  CHECK(x.t && x.t->slides.n == 2 && strcmp(x.t->slides.v[1].text, "sgn(y)") == 0 &&
+        fabs(x.t->slides.v[1].from - 2) <= 1e-9 && isnan(x.t->slides.v[1].to));
+  ev_free(&x);
+}
+
+/* One of two sliding modes ends while the other goes on: x' = -sgn(x) + 2 stp(t - 2) from 1 and
+ * y' = -sgn(y) from 1.5. x slides from t = 1, y from t = 1.5; at t = 2 the force 2 on x exceeds
+ * what its friction can hold (the equivalent value would be 2): x leaves its surface, x = t - 2,
+ * while y stays at 0 (the set of two becomes the set of y alone). */
+static void test_sliding_mode_one_of_two_leaves(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "BI1 x = -sgn(x) + 2*stp(time - 2);\n"
+                      "BI2 y = -sgn(y);\n"
+                      "*TR; TR 0 3; IC x = 1, y = 1.5;\n"
+                      "PRINT(30) x, y;\n");
+  CHECK(rc == 0);
+  CHECK(x.t && !x.t->failed);
+  CHECK_NEAR(val(&x, 0.5, 1), 0.5, 1e-9, 0);
+  CHECK_NEAR(val(&x, 1.2, 2), 0.3, 1e-9, 0);
+  CHECK_NEAR(val(&x, 1.8, 1), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 1.8, 2), 0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 2.5, 1), 0.5, 1e-6, 0);
+  CHECK_NEAR(val(&x, 3.0, 1), 1.0, 1e-6, 0);
+  CHECK_NEAR(val(&x, 3.0, 2), 0, 1e-6, 0);
+  CHECK(x.t && x.t->slides.n == 2);
+  CHECK(x.t && x.t->slides.n == 2 && strcmp(x.t->slides.v[0].text, "sgn(x)") == 0 &&
+        fabs(x.t->slides.v[0].to - 2) <= 1e-9);
+  CHECK(x.t && x.t->slides.n == 2 && strcmp(x.t->slides.v[1].text, "sgn(y)") == 0 && isnan(x.t->slides.v[1].to));
   ev_free(&x);
 }
 
@@ -707,6 +746,7 @@ int main(void) {
   test_sliding_mode_leaves();
   test_sliding_mode_repeats();
   test_sliding_mode_two();
+  test_sliding_mode_one_of_two_leaves();
   test_sliding_mode_unsupported();
   test_crawl_guard();
   test_case_event_times();
