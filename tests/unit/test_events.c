@@ -730,6 +730,13 @@ static void test_case_event_times(void) {
     double t1 = PI / 12, te[2] = {t1, t1 + 0.5 * cos(PI / 6) / 0.5}, tol[2] = {1e-7, 1e-7};
     case_events("ev_stick_slip", 2, te, tol);
   }
+  /* ev_two_blocks_friction: B's sliding mode begins at its stop mB vB0/RB = 1 s, A's at
+   * mA vA0/RA = 1.5 s (v linear before: 1e-9 relative), the ramp's breakpoint at t1 = 2 (1e-12),
+   * A's break-away at t1 + RA/c = 4 s (its equivalent value linear in t: 1e-9 relative) */
+  {
+    double te[4] = {1, 1.5, 2, 4}, tol[4] = {1e-9, 1.5e-9, 1e-12, 4e-9};
+    case_events("ev_two_blocks_friction", 4, te, tol);
+  }
 }
 
 int main(void) {
