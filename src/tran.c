@@ -509,6 +509,7 @@ typedef struct events {
   int *window_n;         /* events of the mode in its window */
   unsigned char *held;   /* mode held: its changes are not located until it is stable */
   int last_held;         /* the mode the chattering guard held last, -1 none (for messages) */
+  double *at_end, end_t; /* the modes at the end of the last step ev_locate looked at, and its time */
   unsigned char *warned;
   double tol;
   /* while sliding modes are followed: the modes that jump with their switching functions (their
@@ -574,6 +575,8 @@ static int ev_differs(const events *E, const double *a, const double *b) {
 /* Looks for a mode change in (ta, tb]; on success [*lo, *hi] brackets the first one. */
 static int ev_locate(mp_system *s, events *E, const bdf *b, double ta, double tb, double *lo, double *hi) {
   ev_modes_at(s, E, b, tb, E->probe);
+  memcpy(E->at_end, E->probe, sizeof(double) * (size_t)(E->n + 1)); /* for ev_accept */
+  E->end_t = tb;
   double end = tb;
   if (ev_differs(E, E->at_start, E->probe) < 0) {
     /* a change and its undoing inside one step: look between */
@@ -660,7 +663,10 @@ static int ev_predict(mp_system *s, events *E, const bdf *b, double t, double h,
 /* After a step without an event: the modes at its end start the next; a held mode whose value
  * stayed the same over the whole step is released. */
 static void ev_accept(mp_system *s, events *E, const bdf *b, double ta, double tb) {
-  ev_modes_at(s, E, b, tb, E->probe);
+  if (E->end_t == tb) /* ev_locate evaluated them on this very step */
+    memcpy(E->probe, E->at_end, sizeof(double) * (size_t)(E->n + 1));
+  else
+    ev_modes_at(s, E, b, tb, E->probe);
   for (int k = 0; k < E->n; k++) {
     if (!E->held[k] || E->masked[k]) continue;
     int stable = E->probe[k] == E->at_start[k];
@@ -1209,6 +1215,8 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     EV.n = modes->n;
     EV.at_start = xcalloc((size_t)EV.n + 1, sizeof(double));
     EV.probe = xcalloc((size_t)EV.n + 1, sizeof(double));
+    EV.at_end = xcalloc((size_t)EV.n + 1, sizeof(double));
+    EV.end_t = NAN;
     EV.xs = xcalloc(nx, sizeof(double));
     EV.xds = xcalloc(nx, sizeof(double));
     EV.window_t = xcalloc((size_t)EV.n + 1, sizeof(double));
@@ -1616,6 +1624,7 @@ done:
   items_free(modes);
   free(EV.at_start);
   free(EV.probe);
+  free(EV.at_end);
   free(EV.xs);
   free(EV.xds);
   free(EV.window_t);
