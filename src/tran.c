@@ -993,43 +993,62 @@ static void slide_record_close(mp_table *tab, const slide_fn *f, double t) {
     }
 }
 
-/* Enters a sliding mode on the switching function of mode k at time t from x0 (in the layout of
- * what is followed now), adding it to the set followed: consistent values of the new set's
- * system into xc, y. Returns the switching function's entry, or -1 with *why (and what was
- * followed before restored) when it cannot be followed. */
+/* Enters the sliding modes on the switching functions of modes ks[0..nk) at time t from x0 (in
+ * the layout of what is followed now), adding them to the set followed: consistent values of the
+ * new set's system into xc, y. Modes whose function is followed already are skipped. Returns how
+ * many switching functions were added (their entries in added[]), or -1 with *why (and what was
+ * followed before restored) when they cannot be followed. */
 static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system *s, events *E, const scanner *S,
-                        int k, tctx *c, const bdf_opts *bo, double t, double h, double *x0, double *xc, double *y,
-                        double rtol, double atol, mp_stats *st, const char **why, double *sig) {
-  int fi = slider_fn(SL, s, E, S, k);
-  if (fi < 0) {
-    *why = "the expression is not one whose two branches can be combined";
-    return -1;
-  }
+                        const int *ks, int nk, tctx *c, const bdf_opts *bo, double t, double h, double *x0,
+                        double *xc, double *y, double rtol, double atol, mp_stats *st, const char **why, double *sig,
+                        int *added) {
   int n = s->n, cur = SL->cur, kc = cur >= 0 ? SL->sets.v[cur].k : 0;
-  if (kc >= SLIDE_MAX) {
-    *why = "16 sliding modes are followed already (the most at one time)";
+  int na = 0;
+  for (int j = 0; j < nk; j++) {
+    int fi = slider_fn(SL, s, E, S, ks[j]);
+    if (fi < 0) {
+      if (j == 0) {
+        *why = "the expression is not one whose two branches can be combined";
+        return -1;
+      }
+      continue;
+    }
+    int dup = 0;
+    for (int i = 0; i < kc && !dup; i++) dup = SL->sets.v[cur].fn[i] == fi;
+    for (int i = 0; i < na && !dup; i++) dup = added[i] == fi;
+    if (dup) continue;
+    if (kc + na >= SLIDE_MAX) {
+      *why = "16 sliding modes are followed already (the most at one time)";
+      return -1;
+    }
+    added[na++] = fi;
+  }
+  if (na == 0) {
+    *why = "its switching function is followed already";
     return -1;
   }
-  int fn[SLIDE_MAX], kn = 0, pos = -1;
+  /* the members, ascending: those followed (in their states) and the new ones (free) */
+  int fn[SLIDE_MAX], kn = 0;
   unsigned char fr[SLIDE_MAX], ofr[SLIDE_MAX];
   double sd[SLIDE_MAX], osd[SLIDE_MAX];
   for (int i = 0; i < kc; i++) {
     ofr[i] = SL->free_[i];
     osd[i] = SL->side[i];
+    fn[kn] = SL->sets.v[cur].fn[i];
+    fr[kn] = SL->free_[i];
+    sd[kn++] = SL->side[i];
   }
-  for (int i = 0; i <= kc; i++) {
-    int f = i < kc ? SL->sets.v[cur].fn[i] : -1;
-    if (pos < 0 && (i == kc || f > fi)) {
-      pos = kn;
-      fn[kn] = fi;
-      fr[kn] = 1;
-      sd[kn++] = 0;
+  for (int j = 0; j < na; j++) {
+    int i = kn++;
+    while (i > 0 && fn[i - 1] > added[j]) {
+      fn[i] = fn[i - 1];
+      fr[i] = fr[i - 1];
+      sd[i] = sd[i - 1];
+      i--;
     }
-    if (i < kc) {
-      fn[kn] = f;
-      fr[kn] = SL->free_[i];
-      sd[kn++] = SL->side[i];
-    }
+    fn[i] = added[j];
+    fr[i] = 1;
+    sd[i] = 0;
   }
   int to = slider_set(SL, s, E, c, bo, fn, kn);
   slider_switch(SL, to, fr, sd, n, x0, NULL);
@@ -1037,25 +1056,47 @@ static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system
   char *m2 = NULL;
   int rc = consistent(c, t, h, x0, xc, y, NULL, rtol, atol, st, &m2);
   free(m2);
-  if (rc || !(fabs(xc[n + pos]) <= 1 + 1e-6)) {
+  double worst = 0;
+  for (int i = 0; i < kn && !rc; i++)
+    for (int j = 0; j < na; j++)
+      if (fn[i] == added[j] && !(fabs(xc[n + i]) <= fabs(worst))) worst = xc[n + i];
+  if (rc || !(fabs(worst) <= 1 + 1e-6)) {
     *why = rc ? "the sliding system has no consistent values either" : "its equivalent value lies outside [-1, 1]";
-    *sig = rc ? NAN : xc[n + pos];
+    *sig = rc ? NAN : worst;
     slider_switch(SL, cur, ofr, osd, n, x0, NULL);
     slider_apply(SL, c, E, s, run->ls);
     return -1;
   }
-  slide_fn *f = &SL->fns.v[fi];
-  if (!f->warned && !run->quiet) {
-    strbuf gs = {0};
-    x_print(s->pool, f->g, &gs, model_xname, (void *)s->m);
-    mp_loc none = {NULL, 0, 0};
-    diag_warning(run->d, none, "section %d: sliding mode from time %.10g: '%s' has no consistent branch on either side "
-                 "of %s = 0 (the dynamics push the solution back from both sides); the run follows the surface "
-                 "with its equivalent (Filippov) value", sec->index, t, f->text, sb_str(&gs));
-    sb_free(&gs);
+  for (int j = 0; j < na; j++) {
+    slide_fn *f = &SL->fns.v[added[j]];
+    if (!f->warned && !run->quiet) {
+      strbuf gs = {0};
+      x_print(s->pool, f->g, &gs, model_xname, (void *)s->m);
+      mp_loc none = {NULL, 0, 0};
+      diag_warning(run->d, none, "section %d: sliding mode from time %.10g: '%s' has no consistent branch on either "
+                   "side of %s = 0 (the dynamics push the solution back from both sides); the run follows the surface "
+                   "with its equivalent (Filippov) value", sec->index, t, f->text, sb_str(&gs));
+      sb_free(&gs);
+    }
+    f->warned = 1;
   }
-  f->warned = 1;
-  return fi;
+  return na;
+}
+
+/* The modes whose switching function is 0 (to atol) at (t, x, xd), after `first` when first >= 0:
+ * the candidates for sliding modes that begin together. Returns how many (at most SLIDE_MAX). */
+static int slider_zero_modes(mp_system *s, const events *E, const scanner *S, double t, const double *x,
+                             const double *xd, double atol, int first, int *ks) {
+  int nk = 0;
+  if (first >= 0) ks[nk++] = first;
+  form_set(s, t, x, xd);
+  xeval ev = {s->vals, t, s->delay, s->delay_user};
+  for (int k = 0; k < E->n && nk < SLIDE_MAX; k++) {
+    if (k == first || E->masked[k]) continue;
+    xnode *g = slide_switching_fn(s->pool, S->modes.v[k]);
+    if (g && fabs(x_eval(s->pool, g, &ev)) <= atol) ks[nk++] = k;
+  }
+  return nk;
 }
 
 /* Member i of the set followed leaves it (its branch was held and g is now on that side): the
@@ -1310,21 +1351,20 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       double ta = bdf_t(b);
       memcpy(x0, bdf_x(b), sizeof(double) * (size_t)c.n);
       memcpy(xdi, bdf_xd(b), sizeof(double) * (size_t)c.n);
-      form_set(s, ta, x0, xdi);
-      xeval ev = {s->vals, ta, s->delay, s->delay_user};
-      int fi = -1;
-      for (int k = 0; k < EV.n && fi < 0; k++) {
-        xnode *g = slide_switching_fn(s->pool, S.modes.v[k]);
-        if (!g || EV.masked[k] || !(fabs(x_eval(s->pool, g, &ev)) <= atol)) continue;
+      /* every switching function at zero here at once: blocks at rest together stick together */
+      int ks[SLIDE_MAX], added[SLIDE_MAX];
+      int nk = slider_zero_modes(s, &EV, &S, ta, x0, xdi, atol, -1, ks), na = -1;
+      if (nk > 0) {
         const char *why = NULL;
         double sig = NAN;
-        fi = slider_enter(&SL, run, sec, s, &EV, &S, k, &c, &bo, ta, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
-        form_set(s, ta, x0, xdi);
+        na = slider_enter(&SL, run, sec, s, &EV, &S, ks, nk, &c, &bo, ta, h_init, x0, xc, y, rtol, atol, st, &why, &sig,
+                          added);
       }
-      if (fi >= 0) {
+      form_set(s, ta, x0, xdi);
+      if (na > 0) {
         b = SL.sets.v[SL.cur].b;
         if (H.s) H.b = b;
-        slide_record_open(tab, &SL.fns.v[fi], ta);
+        for (int j = 0; j < na; j++) slide_record_open(tab, &SL.fns.v[added[j]], ta);
         slider_rate(&SL, &c, n, ta, h_init, xc, y, rtol, atol, st);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
@@ -1513,9 +1553,20 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       /* no consistent branch on either side: the dynamics push the solution back onto the
        * switching surface from both sides, a sliding mode; follow it (Filippov), beside any
        * followed already */
-      int fi = slider_enter(&SL, run, sec, s, &EV, &S, kch, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why, &sig);
-      if (fi >= 0) {
-        slide_record_open(tab, &SL.fns.v[fi], tend);
+      int added[SLIDE_MAX];
+      int na = slider_enter(&SL, run, sec, s, &EV, &S, &kch, 1, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why,
+                            &sig, added);
+      if (na < 0 && why && strcmp(why, "the sliding system has no consistent values either") == 0) {
+        /* other switching functions at zero here too (neighbours coming to rest together): all at once */
+        int ks[SLIDE_MAX];
+        bdf_interp(b, te, xi, xdi);
+        int nk = slider_zero_modes(s, &EV, &S, tend, x0, xdi, atol, kch, ks);
+        if (nk > 1)
+          na = slider_enter(&SL, run, sec, s, &EV, &S, ks, nk, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why,
+                            &sig, added);
+      }
+      if (na > 0) {
+        for (int j = 0; j < na; j++) slide_record_open(tab, &SL.fns.v[added[j]], tend);
         crc = 0;
         free(msg);
         msg = NULL;

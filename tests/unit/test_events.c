@@ -622,6 +622,61 @@ static void test_sliding_mode_one_of_two_leaves(void) {
   ev_free(&x);
 }
 
+/* Three blocks in a chain of springs, each with its own ideal Coulomb friction, all at rest at
+ * t = 0 while a force 3 sin(2t) starts pulling the last: all three stick at once (one run that
+ * starts on three sliding surfaces together), then they break away, stop and stick again in
+ * turn, often with two or three stuck at the same time. The first break-away is the last block's,
+ * when the pull reaches its friction 1.8: t = asin(0.6)/2 (the equivalent value is the pull over
+ * 1.8, 1e-8). No closed form after that: the same chain with the friction regularised by a /LIN/
+ * slope k0 = 1e5 (the course's way) must agree to 1e-4 in every position and velocity on the
+ * grid (the regularisation itself moves them by O(R0/k0) ~ 2e-5). */
+static void test_sliding_chain_of_three(void) {
+  static const char chain[] =
+      "*SYSTEM;\n"
+      "m = 1; k = 10; R0 = 1.5; k0 = 1e5;\n"
+      "%s"
+      "M1 > C A1 = m; M2 > C A2 = m; M3 > C A3 = m;\n"
+      "F1 > J A1 = %s; F2 > J A2 = %s; F3 > J A3 = %s;\n"
+      "K1 > L A1 = 1/k; K2 > L A2-A1 = 1/k; K3 > L A3-A2 = 1/k;\n"
+      "PUSH > J A3 = -3*sin(2*time);\n"
+      "I1 > @Int A1, x1; I2 > @Int A2, x2; I3 > @Int A3, x3;\n"
+      "*TR; TR 0 20;\n"
+      "PRINT(200) x1, x2, x3, A1, A2, A3;\n";
+  char ideal[1024], reg[1024];
+  snprintf(ideal, sizeof ideal, chain, "", "R0*sgn(A1)", "0.8*R0*sgn(A2)", "1.2*R0*sgn(A3)");
+  snprintf(reg, sizeof reg, chain,
+           "dryf1 /LIN/ B=k0, L=-R0/k0, U=R0/k0, SL=0, SU=0;\n"
+           "dryf2 /LIN/ B=k0, L=-0.8*R0/k0, U=0.8*R0/k0, SL=0, SU=0;\n"
+           "dryf3 /LIN/ B=k0, L=-1.2*R0/k0, U=1.2*R0/k0, SL=0, SU=0;\n",
+           "dryf1(A1)", "dryf2(A2)", "dryf3(A3)");
+  evrun x, y;
+  int rc = ev_run(&x, ideal);
+  int rc2 = ev_run(&y, reg);
+  CHECK(rc == 0 && rc2 == 0);
+  CHECK(x.t && !x.t->failed);
+  CHECK(nwarnings_with(&x, "sliding mode from time 0:") == 3);
+  CHECK(x.t && x.t->slides.n >= 20);
+  CHECK(x.t && x.t->slides.n >= 3 && strcmp(x.t->slides.v[2].text, "sgn(A3)") == 0 &&
+        fabs(x.t->slides.v[2].to - 0.5 * asin(0.6)) <= 1e-8);
+  double worst = 0;
+  int compared = 0;
+  for (int g = 0; g <= 200; g++) {
+    double tt = 0.1 * g;
+    for (int c = 1; c <= 6; c++) {
+      double d = fabs(val(&x, tt, c) - val(&y, tt, c));
+      if (!(d <= worst)) worst = d;
+    }
+    compared++;
+  }
+  CHECK(compared == 201);
+  CHECK(worst < 1e-4);
+  if (x.t)
+    printf("  chain of three: %d sliding phases, %d events, %ld steps, max |ideal - regularised| %.2g\n",
+           x.t->slides.n, nevents(&x), x.t->stats.steps, worst);
+  ev_free(&x);
+  ev_free(&y);
+}
+
 /* A sliding mode on an expression whose branches cannot be combined (floor) still stops the
  * run with the message naming it: x' = 1 - 2 floor(x + 1/2) from 1 falls to x = 1/2 at t = 1/2,
  * where floor(x + 1/2) = 0 pushes it back up. */
@@ -754,6 +809,7 @@ int main(void) {
   test_sliding_mode_repeats();
   test_sliding_mode_two();
   test_sliding_mode_one_of_two_leaves();
+  test_sliding_chain_of_three();
   test_sliding_mode_unsupported();
   test_crawl_guard();
   test_case_event_times();
