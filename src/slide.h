@@ -25,7 +25,8 @@
 #include "form.h"
 #include "linsolve.h"
 
-enum { SLIDE_MAX = 16 }; /* sliding modes followed at the same time, at most */
+#define SLIDE_MAX 64 /* sliding modes followed at the same time, at most (SLIDE_MAX_TEXT in words) */
+#define SLIDE_MAX_TEXT "64"
 
 typedef struct slide_sys {
   mp_system *a;             /* the augmented system (n + k unknowns); owns everything in it */

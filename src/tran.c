@@ -1018,7 +1018,7 @@ static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system
     for (int i = 0; i < na && !dup; i++) dup = added[i] == fi;
     if (dup) continue;
     if (kc + na >= SLIDE_MAX) {
-      *why = "16 sliding modes are followed already (the most at one time)";
+      *why = SLIDE_MAX_TEXT " sliding modes are followed already (the most at one time)";
       return -1;
     }
     added[na++] = fi;
