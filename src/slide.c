@@ -105,8 +105,9 @@ xnode *slide_subst(xpool *p, xnode *e, xnode *g, xnode *sigma, xnode **memo, int
 
 /* ---- the augmented system ---------------------------------------------------------------------- */
 
-/* Every residual of s with the sign of g replaced by sigma; NULL (nothing allocated) when none
- * changes. res[i] == s->res[i] for those that do not. */
+/* The residuals res0[0..n) with the sign of g replaced by sigma, in a new array with room for
+ * SLIDE_MAX more; res[i] == res0[i] where nothing changes. *changed: the first that changes, -1
+ * when none does. */
 static xnode **subst_all(xpool *p, xnode *const *res0, int n, xnode *g, xnode *sigma, int *changed) {
   int nmemo = xpool_count(p);
   xnode **memo = xcalloc((size_t)nmemo + 1, sizeof(xnode *));

@@ -996,8 +996,9 @@ static void slide_record_close(mp_table *tab, const slide_fn *f, double t) {
 /* Enters the sliding modes on the switching functions of modes ks[0..nk) at time t from x0 (in
  * the layout of what is followed now), adding them to the set followed: consistent values of the
  * new set's system into xc, y. Modes whose function is followed already are skipped. Returns how
- * many switching functions were added (their entries in added[]), or -1 with *why (and what was
- * followed before restored) when they cannot be followed. */
+ * many switching functions were added (their entries in added[]), or with *why (and what was
+ * followed before restored) -2 when the new set's system has no consistent values, -1 when the
+ * modes cannot be followed for another reason. */
 static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system *s, events *E, const scanner *S,
                         const int *ks, int nk, tctx *c, const bdf_opts *bo, double t, double h, double *x0,
                         double *xc, double *y, double rtol, double atol, mp_stats *st, const char **why, double *sig,
@@ -1065,7 +1066,7 @@ static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system
     *sig = rc ? NAN : worst;
     slider_switch(SL, cur, ofr, osd, n, x0, NULL);
     slider_apply(SL, c, E, s, run->ls);
-    return -1;
+    return rc ? -2 : -1;
   }
   for (int j = 0; j < na; j++) {
     slide_fn *f = &SL->fns.v[added[j]];
@@ -1556,7 +1557,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       int added[SLIDE_MAX];
       int na = slider_enter(&SL, run, sec, s, &EV, &S, &kch, 1, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why,
                             &sig, added);
-      if (na < 0 && why && strcmp(why, "the sliding system has no consistent values either") == 0) {
+      if (na == -2) {
         /* other switching functions at zero here too (neighbours coming to rest together): all at once */
         int ks[SLIDE_MAX];
         bdf_interp(b, te, xi, xdi);
