@@ -1322,6 +1322,9 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   enum { CRAWL_STEPS = 10000 };
   double crawl_t = t0;
   long crawl_n = 0;
+  /* hbefore: the last step the integrator chose freely (not cut short to land on a breakpoint or a
+   * predicted switching point: those landing steps shrink to nothing just before the event, and
+   * a restart scaled from them would climb back from 1e-9 T over twenty steps at every event) */
   double hlast = 0, hbefore = 0;
   progress *pg = progress_new(!run->quiet); /* shown only on a terminal, after half a second */
   const int trace = getenv("MPSIM_TRACE") != NULL; /* a developer's view of the stepping */
@@ -1343,7 +1346,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     double tprev = t;
     int rc = forced ? 0 : bdf_step(b, tstop, &t);
     hlast = t - tprev;
-    if (hlast > 0) hbefore = hlast;
+    if (hlast > 0 && (t < tstop || hbefore == 0)) hbefore = hlast;
     if (trace) fprintf(stderr, "trace: step %.12g -> %.12g (tstop %.12g) rc %d order %d%s\n", tprev, t, tstop, rc,
                        bdf_get_stats(b)->order, forced ? " event predicted" : "");
     if (rc < 0 && modes) {

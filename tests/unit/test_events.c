@@ -533,8 +533,10 @@ static void test_sliding_mode_leaves(void) {
  * longer run: the start on the surface must not depend on the run's length). Stuck until
  * 2.5 sin t = 2 at t1 = asin(0.8); then v = 2.5 (cos t1 - cos t) - 2 (t - t1) until it returns
  * to 0 at ts (the root, found here by bisection), where |F| < R0 and the block sticks again until
- * F = -R0 at pi + t1. Event times to 1e-6 (after curved phases at rtol 1e-6), v = 0 while stuck
- * (1e-6), seven sliding phases in the table's record (the motion repeats every pi). */
+ * F = -R0 at pi + t1. Event times to 1e-6, the stick ts to 2e-6 (it ends a curved phase
+ * integrated at rtol 1e-6: its error is that of v there, a few 1e-6 over |v'(ts)| = 1.37 m/s^2;
+ * measured 3.9e-7 to 1.0e-6 as the restart steps change), v = 0 while stuck (1e-6), seven
+ * sliding phases in the table's record (the motion repeats every pi). */
 static void test_sliding_mode_repeats(void) {
   evrun x;
   int rc = ev_run(&x, "*SYSTEM;\n"
@@ -556,7 +558,7 @@ static void test_sliding_mode_repeats(void) {
   CHECK(nevents(&x) >= 4);
   CHECK_NEAR(event_t(&x, 0), 0, 1e-12, 0);
   CHECK_NEAR(event_t(&x, 1), t1, 1e-6, 0);
-  CHECK_NEAR(event_t(&x, 2), ts, 1e-6, 0);
+  CHECK_NEAR(event_t(&x, 2), ts, 2e-6, 0);
   CHECK_NEAR(event_t(&x, 3), PI + t1, 1e-6, 0);
   CHECK_NEAR(val(&x, 0.5, 1), 0, 1e-6, 0);
   CHECK_NEAR(val(&x, 0.5, 2), 2.5 * sin(0.5), 1e-5, 0);
