@@ -19,6 +19,7 @@ typedef struct mp_run {
   mp_diags *d;
   int quiet;
   double rtol, atol;      /* command-line overrides (0: none) */
+  int slide_sets;         /* sliding-mode set systems kept at once (0: the default, 32; tests set fewer) */
 } mp_run;
 
 /* Static analysis at time t from the start values x (length n), which it overwrites with the

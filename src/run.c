@@ -133,7 +133,7 @@ static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *
     R->status = 1;
     return;
   }
-  mp_run run = {s, ls_new(s->n, s->colptr, s->rowind), R->d, R->in->quiet, R->in->rtol, R->in->atol};
+  mp_run run = {s, ls_new(s->n, s->colptr, s->rowind), R->d, R->in->quiet, R->in->rtol, R->in->atol, 0};
   arena a;
   arena_init(&a);
   int nitems;
@@ -199,7 +199,7 @@ static void run_dc_sweep(runner *R, int k) {
       release(R, m);
       break;
     }
-    mp_run run = {s, NULL, R->d, R->in->quiet || i > 0, R->in->rtol, R->in->atol};
+    mp_run run = {s, NULL, R->d, R->in->quiet || i > 0, R->in->rtol, R->in->atol, 0};
     int ni;
     m_item *its = section_items(m, ms, &ni, &a);
     item_prog *ip = items_compile(s, its, ni);

@@ -844,6 +844,7 @@ typedef struct slide_set {
   bdf *b;                 /* its integrator */
   unsigned char *mask;    /* the union of the members' masks */
   unsigned char *errmask; /* the unknowns in the local error test: the states, and the sigmas */
+  long used;              /* when it was last asked for (slider.clock), for the cache */
 } slide_set;
 
 /* What the run follows: the original system (cur = -1) or the augmented system of a set. A member
@@ -851,11 +852,28 @@ typedef struct slide_set {
  * side) until g is on that side; then it leaves the set. */
 typedef struct slider {
   VEC(slide_fn) fns;
-  VEC(slide_set) sets;
+  VEC(slide_set) sets;  /* a cache of at most SLIDE_SETS: many contacts stick in many combinations */
   int cur;
   unsigned char free_[SLIDE_MAX];
   double side[SLIDE_MAX];
+  int cap;              /* set systems kept at once; the one asked for least recently (never the
+                         * one followed) makes room for a new one */
+  long clock;
+  long steps, rejected, newton, residuals, lus; /* the statistics of sets dropped from the cache */
 } slider;
+
+static void slide_set_free(slider *SL, slide_set *e) {
+  const bdf_stats *bs = bdf_get_stats(e->b);
+  SL->steps += bs->steps;
+  SL->rejected += bs->rejected;
+  SL->newton += bs->newton_iters;
+  SL->residuals += bs->residuals;
+  SL->lus += ls_factor_count(e->sys->ls) + ls_refactor_count(e->sys->ls);
+  bdf_free(e->b);
+  slide_free(e->sys);
+  free(e->mask);
+  free(e->errmask);
+}
 
 /* The entry of the switching function of mode k, made on first use; -1 when the mode cannot
  * slide. */
@@ -886,11 +904,22 @@ static int slider_fn(slider *SL, mp_system *s, const events *E, const scanner *S
 
 /* The set of switching functions fn[0..k) (ascending), built on first use. */
 static int slider_set(slider *SL, mp_system *s, const events *E, tctx *c, const bdf_opts *bo, const int *fn, int k) {
+  SL->clock++;
   for (int i = 0; i < SL->sets.n; i++)
-    if (SL->sets.v[i].k == k && memcmp(SL->sets.v[i].fn, fn, sizeof(int) * (size_t)k) == 0) return i;
+    if (SL->sets.v[i].k == k && memcmp(SL->sets.v[i].fn, fn, sizeof(int) * (size_t)k) == 0) {
+      SL->sets.v[i].used = SL->clock;
+      return i;
+    }
+  int slot = -1;
+  if (SL->sets.n >= SL->cap) {
+    for (int i = 0; i < SL->sets.n; i++)
+      if (i != SL->cur && (slot < 0 || SL->sets.v[i].used < SL->sets.v[slot].used)) slot = i;
+    slide_set_free(SL, &SL->sets.v[slot]);
+  }
   slide_set e;
   memset(&e, 0, sizeof e);
   e.k = k;
+  e.used = SL->clock;
   xnode *g[SLIDE_MAX] = {0};
   for (int i = 0; i < k; i++) {
     e.fn[i] = fn[i];
@@ -909,6 +938,10 @@ static int slider_set(slider *SL, mp_system *s, const events *E, tctx *c, const 
   e.mask = xcalloc((size_t)E->n + 1, 1);
   for (int i = 0; i < k; i++)
     for (int j = 0; j < E->n; j++) e.mask[j] |= SL->fns.v[fn[i]].mask[j];
+  if (slot >= 0) {
+    SL->sets.v[slot] = e;
+    return slot;
+  }
   vec_push(SL->sets, e);
   return SL->sets.n - 1;
 }
@@ -1177,6 +1210,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   slider SL;
   memset(&SL, 0, sizeof SL);
   SL.cur = -1;
+  SL.cap = run->slide_sets > 1 ? run->slide_sets : 32;
   item_prog *modes = NULL;
   events EV;
   memset(&EV, 0, sizeof EV);
@@ -1645,7 +1679,11 @@ done:
     if (!status && F.next >= F.N) four_finish(&F, four);
     free(F.f);
   }
-  st->factorizations = ls_factor_count(run->ls) + ls_refactor_count(run->ls);
+  st->factorizations = ls_factor_count(run->ls) + ls_refactor_count(run->ls) + SL.lus;
+  st->steps += SL.steps;
+  st->rejected += SL.rejected;
+  st->newton_iters += SL.newton;
+  st->residuals += SL.residuals;
   for (int i = -1; i < SL.sets.n; i++) {
     const bdf *bb = i < 0 ? b_main : SL.sets.v[i].b;
     if (!bb) continue;
@@ -1664,12 +1702,7 @@ done:
     free(msg);
   }
   bdf_free(b_main);
-  for (int i = 0; i < SL.sets.n; i++) {
-    bdf_free(SL.sets.v[i].b);
-    slide_free(SL.sets.v[i].sys);
-    free(SL.sets.v[i].mask);
-    free(SL.sets.v[i].errmask);
-  }
+  for (int i = 0; i < SL.sets.n; i++) slide_set_free(&SL, &SL.sets.v[i]);
   vec_free(SL.sets);
   for (int i = 0; i < SL.fns.n; i++) {
     free(SL.fns.v[i].mask);

@@ -44,6 +44,8 @@ static double wall_now(void) {
 
 /* Runs the first analysis section (a *TR with PRINT) of the problem text, or with text NULL of
  * the problem file path. */
+static int slide_sets; /* mp_run.slide_sets of the runs (0: the default cache of sliding-mode systems) */
+
 static int ev_run_src(evrun *x, const char *text, const char *path) {
   memset(x, 0, sizeof *x);
   x->rc = -1;
@@ -62,7 +64,8 @@ static int ev_run_src(evrun *x, const char *text, const char *path) {
   if (!x->m || x->m->sections.n < 1) goto fail;
   x->s = form_build(x->m, &x->d);
   if (!x->s) goto fail;
-  x->r = (mp_run){x->s, ls_new(x->s->n, x->s->colptr, x->s->rowind), &x->d, 0, 0, 0};
+  x->r = (mp_run){x->s, ls_new(x->s->n, x->s->colptr, x->s->rowind), &x->d, 0, 0, 0, 0};
+  x->r.slide_sets = slide_sets;
   const m_section *sec = &x->m->sections.v[0];
   x->ip = items_compile(x->s, sec->print.v, sec->print.n);
   x->t = table_new(1, "tr", "transient analysis");
@@ -631,7 +634,9 @@ static void test_sliding_mode_one_of_two_leaves(void) {
  * when the pull reaches its friction 1.8: t = asin(0.6)/2 (the equivalent value is the pull over
  * 1.8, 1e-8). No closed form after that: the same chain with the friction regularised by a /LIN/
  * slope k0 = 1e5 (the course's way) must agree to 1e-4 in every position and velocity on the
- * grid (the regularisation itself moves them by O(R0/k0) ~ 2e-5). */
+ * grid (the regularisation itself moves them by O(R0/k0) ~ 2e-5). The run visits 7 different
+ * sets of stuck blocks; with room for only 2 of their systems (each rebuilt when asked for again)
+ * it must give the very same numbers, bit for bit. */
 static void test_sliding_chain_of_three(void) {
   static const char chain[] =
       "*SYSTEM;\n"
@@ -675,8 +680,20 @@ static void test_sliding_chain_of_three(void) {
   if (x.t)
     printf("  chain of three: %d sliding phases, %d events, %ld steps, max |ideal - regularised| %.2g\n",
            x.t->slides.n, nevents(&x), x.t->stats.steps, worst);
+  evrun z;
+  slide_sets = 2;
+  int rc3 = ev_run(&z, ideal);
+  slide_sets = 0;
+  CHECK(rc3 == 0);
+  CHECK(nrows(&z) == nrows(&x) && nrows(&x) > 0);
+  int same = nrows(&z) == nrows(&x) && x.t && z.t;
+  for (int r = 0; same && r < nrows(&x); r++)
+    for (int c = 0; c <= 6; c++) same &= memcmp(&(double){cell(&x, r, c)}, &(double){cell(&z, r, c)}, sizeof(double)) == 0;
+  CHECK(same);
+  CHECK(z.t && x.t && z.t->stats.steps == x.t->stats.steps && nevents(&z) == nevents(&x));
   ev_free(&x);
   ev_free(&y);
+  ev_free(&z);
 }
 
 /* A sliding mode on an expression whose branches cannot be combined (floor) still stops the
