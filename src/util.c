@@ -215,19 +215,16 @@ int str_edit_distance(const char *a, const char *b, int limit) {
 }
 
 void fmt_num(char *buf, size_t size, double v) {
-  /* the shortest precision that reads back: a number that reads back at p digits does at p + 1
-   * too, so bisect (17 always does) */
-  int lo = 1, hi = 17;
-  while (lo < hi) {
-    int mid = (lo + hi) / 2;
-    snprintf(buf, size, "%.*g", mid, v);
-    if (strtod(buf, NULL) == v)
-      hi = mid;
-    else
-      lo = mid + 1;
+  /* the shortest precision that reads back. When some p <= 15 digits D do, v lies within half an
+   * ulp (1.1e-16 relative) of D, far inside half a unit of the 15th digit, so %.15g prints D
+   * followed by zeros, which %g drops: 15 gives the shortest whenever it reads back at all; else
+   * 16, else 17 (which always does). */
+  int prec = 15;
+  for (; prec < 17; prec++) {
+    snprintf(buf, size, "%.*g", prec, v);
+    if (strtod(buf, NULL) == v) break;
   }
-  int prec = lo;
-  snprintf(buf, size, "%.*g", prec, v);
+  if (prec == 17) snprintf(buf, size, "%.*g", prec, v);
   /* 890 rather than 8.9e+02: show whole digits up to 15 without an exponent */
   double a = fabs(v);
   if (strchr(buf, 'e') && a >= 1 && a < 1e15) {

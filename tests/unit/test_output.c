@@ -427,8 +427,52 @@ static void test_fmt_g(void) {
   CHECK(strcmp(z, "0.000123456") == 0);
 }
 
+/* fmt_num (JSON numbers: the shortest %.*g that reads back) against the definition, a search of
+ * every precision from 1 up, on 200,000 values: random mantissas over 1e-40 .. 1e40, short
+ * decimals, integers, halves, negatives, and the specials. */
+static void test_fmt_num(void) {
+  unsigned long long st = 2463534242ULL;
+  int bad = 0;
+  for (int i = 0; i < 200000; i++) {
+    st ^= st << 13, st ^= st >> 7, st ^= st << 17;
+    double mant = (double)(st >> 11) / 9007199254740992.0;
+    int ex = (int)((st >> 3) % 80) - 40;
+    double v = (1 + 9 * mant) * pow(10, ex);
+    if (i % 3 == 0) v = round(v * 1000) / 1000;
+    if (i % 5 == 0) v = (double)(st % 100000);
+    if (i % 7 == 0) v = -v;
+    if (i % 11 == 0) v = (double)(i % 1000) + 0.5;
+    if (i == 1) v = 0.1 + 0.2;
+    if (i == 2) v = INFINITY;
+    if (i == 3) v = 1e300 * 10;
+    char a[40], ref[40];
+    fmt_num(a, sizeof a, v);
+    int p = 1;
+    for (; p < 17; p++) {
+      snprintf(ref, sizeof ref, "%.*g", p, v);
+      if (strtod(ref, NULL) == v) break;
+    }
+    snprintf(ref, sizeof ref, "%.*g", p, v);
+    double av = fabs(v);
+    if (strchr(ref, 'e') && av >= 1 && av < 1e15) {
+      int digits = (int)floor(log10(av)) + 1;
+      snprintf(ref, sizeof ref, "%.*g", digits > p ? digits : p, v);
+    }
+    if (strcmp(a, ref) != 0 && bad++ < 5) fprintf(stderr, "fmt_num(%.17g) = %s, shortest %s\n", v, a, ref);
+  }
+  CHECK(bad == 0);
+  char z[40];
+  fmt_num(z, sizeof z, 9.07);
+  CHECK(strcmp(z, "9.07") == 0);
+  fmt_num(z, sizeof z, 0.1 + 0.2);
+  CHECK(strcmp(z, "0.30000000000000004") == 0);
+  fmt_num(z, sizeof z, 890);
+  CHECK(strcmp(z, "890") == 0);
+}
+
 int main(void) {
   test_fmt_g();
+  test_fmt_num();
   char dir[] = "/tmp/mpsim-test-output.XXXXXX";
   if (!mkdtemp(dir)) {
     perror("mkdtemp");
