@@ -497,7 +497,7 @@ static int write_atomic(const char *dir, const char *name, const char *text, cha
       if (ferror(f)) err = errno ? errno : EIO;
       if (fclose(f) != 0 && !err) err = errno ? errno : EIO;
     }
-    if (!err && rename(tmp, final) != 0) err = errno;
+    if (!err && file_commit(tmp, final) != 0) err = errno;
     if (err) unlink(tmp);
   }
   free(tmp);

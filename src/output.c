@@ -223,7 +223,7 @@ static int of_close(out_file *o, char **path_out) {
   int err = 0;
   if (ferror(o->f)) err = errno ? errno : EIO;
   if (fclose(o->f) != 0 && !err) err = errno ? errno : EIO;
-  if (!err && rename(o->tmp, o->final) != 0) err = errno;
+  if (!err && file_commit(o->tmp, o->final) != 0) err = errno;
   if (err) unlink(o->tmp);
   free(o->tmp);
   if (err || !path_out)

@@ -172,7 +172,7 @@ static int write_atomic(const char *path, const char *text, size_t len) {
     off += (size_t)w;
   }
   if (close(fd) != 0 && !err) err = errno;
-  if (!err && rename(tmp, path) != 0) err = errno;
+  if (!err && file_commit(tmp, path) != 0) err = errno;
   if (err) unlink(tmp);
   free(tmp);
   errno = err;
@@ -1198,7 +1198,7 @@ static int draw(const plan *pl, const pspec *ps, const char *gnuplot, mp_diags *
     if (stat(tmp, &sb) != 0 || sb.st_size == 0) {
       perr(d, "--plot: gnuplot wrote nothing into %s", pl->out);
       st = 3;
-    } else if (rename(tmp, pl->out) != 0) {
+    } else if (file_commit(tmp, pl->out) != 0) {
       perr(d, "--plot: cannot write %s: %s", pl->out, strerror(errno));
       st = 3;
     }

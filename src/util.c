@@ -2,10 +2,12 @@
 #include "util.h"
 
 #include <ctype.h>
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* ---- memory ---------------------------------------------------------------------------- */
 
@@ -231,6 +233,15 @@ void fmt_num(char *buf, size_t size, double v) {
     int digits = (int)floor(log10(a)) + 1;
     snprintf(buf, size, "%.*g", digits > prec ? digits : prec, v);
   }
+}
+
+int file_commit(const char *tmp, const char *path) {
+  /* rename(2) alone would replace path atomically, but on ext4 replacing an existing file by
+   * rename makes the kernel write the new file's data out first (auto_da_alloc): 0.2-1 ms per
+   * file, more than writing it. Removing the old one first avoids that; the file is still never
+   * seen half written, only absent for the moment between the two calls. */
+  if (unlink(path) != 0 && errno != ENOENT) return -1;
+  return rename(tmp, path);
 }
 
 char *path_join(const char *dir, const char *name) {

@@ -83,6 +83,9 @@ uint32_t str_ihashn(const char *s, size_t n);
 int str_edit_distance(const char *a, const char *b, int limit); /* case-insensitive; > limit => limit+1 */
 void fmt_num(char *buf, size_t size, double v);             /* shortest %.*g that round-trips */
 char *path_join(const char *dir, const char *name);         /* dir/name (name alone for no dir); caller frees */
+/* Puts the finished temporary file tmp in place of path: removes an older path first, then
+ * renames (docs/decisions.md 13). Returns 0, or -1 with errno set (tmp is left for the caller). */
+int file_commit(const char *tmp, const char *path);
 
 /* ---- case-insensitive string -> int map (open addressing) -------------------------------- */
 
