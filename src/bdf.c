@@ -149,6 +149,11 @@ void bdf_free(bdf *b) {
   free(b);
 }
 
+void bdf_set_err_mask(bdf *b, const unsigned char *mask) {
+  for (int i = 0; i < b->n; i++) b->emask[i] = !mask || mask[i] ? 1.0 : 0.0;
+  b->wvalid = 0;
+}
+
 void bdf_init(bdf *b, double t, const double *x, const double *xd, double h) {
   memcpy(b->x, x, (size_t)b->n * sizeof(double));
   memcpy(b->xd, xd, (size_t)b->n * sizeof(double));

@@ -57,7 +57,7 @@ enum {
   BDF_CONV_FAIL = -2,    /* Newton failed repeatedly */
   BDF_SETUP_FAIL = -3,   /* the matrix stayed singular */
   BDF_RES_FAIL = -4,     /* the residual could not be evaluated */
-  BDF_ERR_FAIL = -5      /* the error test failed repeatedly at hmin */
+  BDF_ERR_FAIL = -5      /* the error test failed repeatedly (10 times in a row, or at hmin) */
 };
 
 bdf *bdf_new(const bdf_problem *p, const bdf_opts *o);
@@ -66,6 +66,8 @@ void bdf_free(bdf *b);
 /* Starts (or restarts, after a discontinuity) at t with consistent x and xd, at order 1.
  * h: the first step to try (0: choose from the tolerances and xd). */
 void bdf_init(bdf *b, double t, const double *x, const double *xd, double h);
+/* Which unknowns take part in the local error test from now on (NULL: all); call bdf_init next. */
+void bdf_set_err_mask(bdf *b, const unsigned char *mask);
 
 /* Takes one step without passing tstop (the step is cut to land on tstop exactly when it would
  * pass it). Returns BDF_OK and sets *t to the time reached, or a negative status. */

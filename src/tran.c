@@ -481,7 +481,7 @@ static const char *bdf_reason(int st) {
     case BDF_CONV_FAIL: return "Newton's method failed repeatedly";
     case BDF_SETUP_FAIL: return "the Jacobian matrix is singular";
     case BDF_RES_FAIL: return "the equations could not be evaluated (a value is not finite)";
-    case BDF_ERR_FAIL: return "the local error test failed repeatedly at the smallest step";
+    case BDF_ERR_FAIL: return "the local error test failed repeatedly (ten times in a row, or at the smallest step)";
     default: return "the integration failed";
   }
 }
@@ -927,9 +927,12 @@ static int slider_set(slider *SL, mp_system *s, const events *E, tctx *c, const 
   }
   e.sys = slide_build(s, g, k);
   mp_system *a = e.sys->a;
-  /* the sigmas take part in the error test: algebraic (index 2 when g is a state), but they are
-   * what a friction force or a relay output shows while the states sit still, and their
-   * interpolant between steps must be as good as the states' */
+  /* the sigmas take part in the error test: algebraic, but they are what a friction force or a
+   * relay output shows while the states sit still, and their interpolant between steps must be
+   * as good as the states'. When g is a state (a velocity), sigma is an index-2 unknown whose
+   * error estimate can grow like 1/h^2 as the step shrinks (a sliding phase in which the states
+   * move: two bodies rubbing, a relay loop): then the test fails at any step, and the run takes
+   * the sigmas out of it for this set (slider_relax) and goes on with the states' test alone. */
   e.errmask = xmalloc((size_t)a->n);
   memcpy(e.errmask, a->differential, (size_t)a->n);
   for (int i = 0; i < k; i++) e.errmask[s->n + i] = 1;
@@ -944,6 +947,19 @@ static int slider_set(slider *SL, mp_system *s, const events *E, tctx *c, const 
   }
   vec_push(SL->sets, e);
   return SL->sets.n - 1;
+}
+
+/* The set followed failed the error test on its sigmas (see slider_set): they leave the test for
+ * the rest of the run. Returns 0 when they had left it already. */
+static int slider_relax(slider *SL, int n) {
+  slide_set *e = &SL->sets.v[SL->cur];
+  int changed = 0;
+  for (int i = 0; i < e->k; i++) {
+    changed |= e->errmask[n + i];
+    e->errmask[n + i] = 0;
+  }
+  if (changed) bdf_set_err_mask(e->b, e->errmask);
+  return changed;
 }
 
 /* Points the run (its context c, the event watch E) at what SL follows. */
@@ -1415,6 +1431,16 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
         hlast = 0;
         continue;
       }
+    }
+    if (rc == BDF_ERR_FAIL && SL.cur >= 0 && slider_relax(&SL, n)) {
+      /* the sigmas of an index-2 sliding phase fail the error test: go on without them */
+      double ta = bdf_t(b);
+      memcpy(xc, bdf_x(b), sizeof(double) * (size_t)c.n);
+      memcpy(y, bdf_xd(b), sizeof(double) * (size_t)c.n);
+      bdf_init(b, ta, xc, y, fmax(1e-3 * hbefore, 1e-9 * T));
+      t = ta;
+      hlast = 0;
+      continue;
     }
     if (rc < 0) {
       strbuf sb = {0};
