@@ -1191,15 +1191,42 @@ static void slider_rate(const slider *SL, tctx *c, int n, double t, double h, do
 
 /* Member i's sliding mode ends (its sigma reached side): its branch is held from here. The note
  * says so the first five times per switching function. */
-static void slider_end(slider *SL, int i, double side, mp_run *run, const m_section *sec, mp_table *tab, double t) {
+static void slider_end(slider *SL, int i, double value, mp_run *run, const m_section *sec, mp_table *tab, double t) {
   slide_fn *f = &SL->fns.v[SL->sets.v[SL->cur].fn[i]];
+  double side = value > 0 ? 1 : -1;
   SL->free_[i] = 0;
   SL->side[i] = side;
   slide_record_close(tab, f, t);
   if (run->quiet || ++f->nends > 5) return;
   mp_loc none = {NULL, 0, 0};
-  diag_note(run->d, none, "section %d: the sliding mode on '%s' ends at time %.10g (its equivalent value reached %g)%s",
-            sec->index, f->text, t, side, f->nends == 5 ? "; further ends of it are not noted" : "");
+  char why[80];
+  if (fabs(value) <= 1 + 1e-9)
+    snprintf(why, sizeof why, "its equivalent value reached %g", side);
+  else
+    snprintf(why, sizeof why, "its equivalent value would be %.6g, beyond [-1, 1]", value);
+  diag_note(run->d, none, "section %d: the sliding mode on '%s' ends at time %.10g (%s)%s", sec->index, f->text, t, why,
+            f->nends == 5 ? "; further ends of it are not noted" : "");
+}
+
+/* Ends, one at a time, the sliding modes of the set followed whose sigma in the consistent values
+ * xc lies beyond [-1, 1] (the force needed to stay on the surface exceeds what the branches give:
+ * a force step, or a neighbour that just stuck and pushes), making the values consistent again
+ * from x0 (the current layout) after each. Returns consistent()'s status: 0, or 1 with *msg. */
+static int slider_settle(slider *SL, int n, mp_run *run, const m_section *sec, mp_table *tab, tctx *c, events *E,
+                         mp_system *s, double t, double h, double *x0, double *xc, double *y, double rtol,
+                         double atol, mp_stats *st, char **msg) {
+  for (int pass = 0; SL->cur >= 0 && pass < SLIDE_MAX; pass++) {
+    int i = -1;
+    for (int j = 0; j < SL->sets.v[SL->cur].k && i < 0; j++)
+      if (SL->free_[j] && !(fabs(xc[n + j]) <= 1 + 1e-9)) i = j;
+    if (i < 0) return 0;
+    double side = xc[n + i] > 0 ? 1 : -1;
+    slider_end(SL, i, xc[n + i], run, sec, tab, t);
+    slider_apply(SL, c, E, s, run->ls);
+    x0[n + i] = side;
+    if (consistent(c, t, h, x0, xc, y, NULL, rtol, atol, st, msg)) return 1;
+  }
+  return 0;
 }
 
 int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, item_prog *fip, mp_table *four) {
@@ -1328,9 +1355,38 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   int ib = 0;
   while (ib < bps.n && bps.v[ib] <= t0 + 1e-12 * T) ib++;
   double t0eval = ib > 0 ? t0 + c.delta : t0;
+  bdf_problem bp = {n, &c, cb_residual, cb_setup, cb_solve, s->differential};
+  bdf_opts bo = {rtol, atol, sec->opt_set[OPT_HMAX] ? sec->opt[OPT_HMAX] : T / 10,
+                 sec->opt_set[OPT_HMIN] ? sec->opt[OPT_HMIN] : 1e-14 * T, sec->opt_set[OPT_H0] ? sec->opt[OPT_H0] : 0,
+                 sec->opt_set[OPT_MAXORD] ? (int)sec->opt[OPT_MAXORD] : 5};
   if (consistent(&c, t0, h_init, x0, xc, y, jumped, rtol, atol, st, &msg)) {
-    status = 1;
-    goto done;
+    /* no consistent start on either branch: perhaps bodies at rest under forces their friction
+     * holds, on sliding surfaces from t0 */
+    int na = -1, added[SLIDE_MAX];
+    if (modes) {
+      int ks[SLIDE_MAX];
+      int nk = slider_zero_modes(s, &EV, &S, t0, x0, xdi, atol, -1, ks);
+      const char *why = NULL;
+      double sig = NAN;
+      if (nk > 0)
+        na = slider_enter(&SL, run, sec, s, &EV, &S, ks, nk, &c, &bo, t0, h_init, x0, xc, y, rtol, atol, st, &why,
+                          &sig, added);
+    }
+    if (na <= 0) {
+      status = 1;
+      goto done;
+    }
+    free(msg);
+    msg = NULL;
+    for (int j = 0; j < na; j++) slide_record_open(tab, &SL.fns.v[added[j]], t0);
+    if (slider_settle(&SL, n, run, sec, tab, &c, &EV, s, t0, h_init, x0, xc, y, rtol, atol, st, &msg)) {
+      status = 1;
+      goto done;
+    }
+    if (slider_any_free(&SL)) slider_rate(&SL, &c, n, t0, h_init, xc, y, rtol, atol, st);
+    memset(jumped, 0, (size_t)n);
+    st->events++;
+    vec_push(tab->event_times, t0);
   }
   for (int i = 0; i < n; i++)
     if (given[i] && jumped[i] && !run->quiet) {
@@ -1338,11 +1394,8 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       diag_warning(run->d, none, "section %d: the initial value of %s (%g) contradicts a constraint; it starts at %g",
                    sec->index, s->unk_name[i], x0[i], xc[i]);
     }
-  bdf_problem bp = {n, &c, cb_residual, cb_setup, cb_solve, s->differential};
-  bdf_opts bo = {rtol, atol, sec->opt_set[OPT_HMAX] ? sec->opt[OPT_HMAX] : T / 10,
-                 sec->opt_set[OPT_HMIN] ? sec->opt[OPT_HMIN] : 1e-14 * T, sec->opt_set[OPT_H0] ? sec->opt[OPT_H0] : 0,
-                 sec->opt_set[OPT_MAXORD] ? (int)sec->opt[OPT_MAXORD] : 5};
   b = b_main = bdf_new(&bp, &bo);
+  if (SL.cur >= 0) b = SL.sets.v[SL.cur].b; /* started on sliding surfaces */
   bdf_init(b, t0, xc, y, 0);
   if (H.s) {
     H.b = b;
@@ -1361,7 +1414,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   }
   add_row_right(tab, s, ip, t0, t0, c.delta, xc, y, xi, row);
   if (modes) {
-    for (int i = 0; i < n; i++) EV.xs[i] = xc[i] + h_init * y[i];
+    for (int i = 0; i < c.n; i++) EV.xs[i] = xc[i] + h_init * y[i];
     ev_modes(s, &EV, t0 + h_init, EV.xs, y, EV.at_start);
   }
   double t = t0;
@@ -1416,9 +1469,16 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       }
       form_set(s, ta, x0, xdi);
       if (na > 0) {
-        b = SL.sets.v[SL.cur].b;
-        if (H.s) H.b = b;
         for (int j = 0; j < na; j++) slide_record_open(tab, &SL.fns.v[added[j]], ta);
+        char *m2 = NULL;
+        if (slider_settle(&SL, n, run, sec, tab, &c, &EV, s, ta, h_init, x0, xc, y, rtol, atol, st, &m2)) {
+          free(msg);
+          msg = m2;
+          status = 1;
+          break;
+        }
+        b = SL.cur >= 0 ? SL.sets.v[SL.cur].b : b_main;
+        if (H.s) H.b = b;
         slider_rate(&SL, &c, n, ta, h_init, xc, y, rtol, atol, st);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
@@ -1522,6 +1582,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
         slide_g(se_->sys, t - 0.5 * hlast, xi, xdi, gm);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
+        int stop_run = 0;
         for (int i = 0; i < se_->k; i++) {
           if (SL.free_[i]) continue;
           if (gv[i] * SL.side[i] > 0) {
@@ -1550,8 +1611,16 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
             char *m2 = NULL;
             if (!consistent(&c, t, h_init, x0, xc, y, NULL, rtol, atol, st, &m2) && fabs(xc[n + i]) <= 1 + 1e-6) {
               free(m2);
-              slider_rate(&SL, &c, n, t, h_init, xc, y, rtol, atol, st);
+              m2 = NULL;
               slide_record_open(tab, &SL.fns.v[se_->fn[i]], t);
+              if (slider_settle(&SL, n, run, sec, tab, &c, &EV, s, t, h_init, x0, xc, y, rtol, atol, st, &m2)) {
+                free(msg);
+                msg = m2;
+                status = 1;
+                stop_run = 1;
+                break;
+              }
+              slider_rate(&SL, &c, n, t, h_init, xc, y, rtol, atol, st);
               st->events++;
               vec_push(tab->event_times, t);
               bdf_init(b, t, xc, y, hre);
@@ -1566,6 +1635,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
             slider_apply(&SL, &c, &EV, s, run->ls);
           }
         }
+        if (stop_run) break;
       }
       continue;
     }
@@ -1599,41 +1669,34 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
       }
     }
     int crc = consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg);
-    for (int pass = 0; !crc && SL.cur >= 0 && pass < SLIDE_MAX; pass++) {
-      /* another event asks more than either branch gives: off that surface at once */
-      int i = -1;
-      for (int j = 0; j < SL.sets.v[SL.cur].k && i < 0; j++)
-        if (SL.free_[j] && !(fabs(xc[n + j]) <= 1 + 1e-9)) i = j;
-      if (i < 0) break;
-      double side = xc[n + i] > 0 ? 1 : -1;
-      slider_end(&SL, i, side, run, sec, tab, tend);
-      slider_apply(&SL, &c, &EV, s, run->ls);
-      x0[n + i] = side;
-      crc = consistent(&c, tend, h_init, x0, xc, y, NULL, rtol, atol, st, &msg);
-    }
+    /* another event asks more than either branch gives: off that surface at once */
+    if (!crc) crc = slider_settle(&SL, n, run, sec, tab, &c, &EV, s, tend, h_init, x0, xc, y, rtol, atol, st, &msg);
     const char *why = NULL;
     double sig = NAN;
-    if (crc && kch >= 0 && kch < EV.n) {
+    if (crc && modes && kch < EV.n) {
       /* no consistent branch on either side: the dynamics push the solution back onto the
        * switching surface from both sides, a sliding mode; follow it (Filippov), beside any
-       * followed already */
-      int added[SLIDE_MAX];
-      int na = slider_enter(&SL, run, sec, s, &EV, &S, &kch, 1, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why,
-                            &sig, added);
+       * followed already. At a breakpoint (kch < 0: a force step on a body at rest that its
+       * friction holds) the candidates are the switching functions at zero there. */
+      int added[SLIDE_MAX], ks[SLIDE_MAX];
+      int na = -2;
+      if (kch >= 0)
+        na = slider_enter(&SL, run, sec, s, &EV, &S, &kch, 1, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why,
+                          &sig, added);
       if (na == -2) {
         /* other switching functions at zero here too (neighbours coming to rest together): all at once */
-        int ks[SLIDE_MAX];
-        bdf_interp(b, te, xi, xdi);
+        bdf_interp(b, tend, xi, xdi);
         int nk = slider_zero_modes(s, &EV, &S, tend, x0, xdi, atol, kch, ks);
-        if (nk > 1)
+        if (nk > (kch >= 0 ? 1 : 0))
           na = slider_enter(&SL, run, sec, s, &EV, &S, ks, nk, &c, &bo, tend, h_init, x0, xc, y, rtol, atol, st, &why,
                             &sig, added);
       }
       if (na > 0) {
         for (int j = 0; j < na; j++) slide_record_open(tab, &SL.fns.v[added[j]], tend);
-        crc = 0;
         free(msg);
         msg = NULL;
+        /* the new surfaces may ask more of the ones followed already than they can give */
+        crc = slider_settle(&SL, n, run, sec, tab, &c, &EV, s, tend, h_init, x0, xc, y, rtol, atol, st, &msg);
         b = SL.sets.v[SL.cur].b;
         if (H.s) H.b = b;
       }

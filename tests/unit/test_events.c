@@ -696,6 +696,113 @@ static void test_sliding_chain_of_three(void) {
   ev_free(&z);
 }
 
+/* A block at rest from t = 0 under a force its friction holds (m = 2, R0 = 4, F = 3): no branch of
+ * sgn(v) is consistent at t0 itself, so the run starts on the sliding surface: v = 0, x = 0, the
+ * friction I.R = 3 throughout (1e-9), one sliding phase from 0 that never ends. Then the same
+ * block at rest under no force, hit at t = 0.5 by a step 3 stp(t - 0.5) (a breakpoint, not a
+ * state event): it sticks there, I.R = 0 before and 3 after. */
+static void test_sliding_start_and_step(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "m = 2; R0 = 4;\n"
+                      "MASS > C Bx = m;\n"
+                      "R > J Bx = R0*sgn(Bx);\n"
+                      "PUSH > J Bx = -3;\n"
+                      "BI > @Int Bx, xB;\n"
+                      "*TR; TR 0 2;\n"
+                      "PRINT(20) xB, Bx, I.R;\n");
+  CHECK(rc == 0);
+  for (int g = 0; g <= 20; g++) {
+    CHECK_NEAR(val(&x, 0.1 * g, 1), 0, 1e-9, 0);
+    CHECK_NEAR(val(&x, 0.1 * g, 2), 0, 1e-9, 0);
+    CHECK_NEAR(val(&x, 0.1 * g, 3), 3, 1e-9, 0);
+  }
+  CHECK(x.t && x.t->slides.n == 1 && x.t->slides.v[0].from == 0 && isnan(x.t->slides.v[0].to));
+  ev_free(&x);
+  rc = ev_run(&x, "*SYSTEM;\n"
+                  "m = 2; R0 = 4;\n"
+                  "MASS > C Bx = m;\n"
+                  "R > J Bx = R0*sgn(Bx);\n"
+                  "PUSH > J Bx = -3*stp(time - 0.5);\n"
+                  "BI > @Int Bx, xB;\n"
+                  "*TR; TR 0 2;\n"
+                  "PRINT(20) xB, Bx, I.R;\n");
+  CHECK(rc == 0);
+  CHECK_NEAR(val(&x, 0.3, 3), 0, 1e-9, 0);
+  CHECK_NEAR(val(&x, 1.0, 3), 3, 1e-9, 0);
+  CHECK_NEAR(val(&x, 2.0, 2), 0, 1e-9, 0);
+  CHECK_NEAR(val(&x, 2.0, 1), 0, 1e-9, 0);
+  ev_free(&x);
+}
+
+/* Two blocks stacked: A on the ground (friction 3 sgn(A)), B on A (friction 2 sgn(B - A)), pushed
+ * by 2.5 and 1.5 N towards negative velocities, launched at A = 0.2, B = 1 m/s. Closed form:
+ * both decelerate at 3.5 m/s^2 until A stops at t1 = 0.2/3.5 and sticks (its load 0.5 N < 3); B
+ * goes on and meets A's velocity 0 at t2 = 1/3.5. Then the pair is pushed by 4 N, more than the
+ * ground's 3: A's sliding mode must end at once although it was B's that just began (its
+ * equivalent value would be 4/3), and the pair slides on together (B's contact holds: 1 N < 2)
+ * at -0.5 m/s^2: A = B = -0.5 (t - t2), I.FG = -3. Velocities are piecewise linear (1e-7),
+ * positions xA(1) = 0.2 t1 - 1.75 t1^2 - 0.25 (1 - t2)^2, xB(1) = t2 - 1.75 t2^2 - 0.25 (1 -
+ * t2)^2 (1e-6). */
+static void test_sliding_stacked_blocks(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "MASSA > C A = 1; MASSB > C B = 1;\n"
+                      "FG > J A = 3*sgn(A);\n"
+                      "FAB > J B-A = 2*sgn(B-A);\n"
+                      "PA > J A = 2.5; PB > J B = 1.5;\n"
+                      "IA > @Int A, xA; IB > @Int B, xB;\n"
+                      "*TR; TR 0 1; IC A = 0.2, B = 1;\n"
+                      "PRINT(100) xA, xB, A, B, I.FG, I.FAB;\n");
+  const double t1 = 0.2 / 3.5, t2 = 1 / 3.5;
+  CHECK(rc == 0);
+  CHECK_NEAR(val(&x, 0.2, 3), 0, 1e-7, 0);
+  CHECK_NEAR(val(&x, 0.2, 4), 1 - 3.5 * 0.2, 1e-7, 0);
+  CHECK_NEAR(val(&x, 0.5, 3), -0.5 * (0.5 - t2), 1e-7, 0);
+  CHECK_NEAR(val(&x, 0.5, 4), -0.5 * (0.5 - t2), 1e-7, 0);
+  CHECK_NEAR(val(&x, 1.0, 3), -0.5 * (1 - t2), 1e-7, 0);
+  CHECK_NEAR(val(&x, 1.0, 5), -3, 1e-6, 0);
+  CHECK_NEAR(val(&x, 1.0, 1), 0.2 * t1 - 1.75 * t1 * t1 - 0.25 * (1 - t2) * (1 - t2), 1e-6, 0);
+  CHECK_NEAR(val(&x, 1.0, 2), t2 - 1.75 * t2 * t2 - 0.25 * (1 - t2) * (1 - t2), 1e-6, 0);
+  CHECK(x.t && x.t->slides.n == 2);
+  CHECK(x.t && x.t->slides.n == 2 && strcmp(x.t->slides.v[0].text, "sgn(A)") == 0 &&
+        fabs(x.t->slides.v[0].from - t1) <= 1e-9 && fabs(x.t->slides.v[0].to - t2) <= 1e-9);
+  CHECK(x.t && x.t->slides.n == 2 && fabs(x.t->slides.v[1].from - t2) <= 1e-9 && isnan(x.t->slides.v[1].to));
+  ev_free(&x);
+}
+
+/* A sliding mode in which the states move: y' = 2 sgn(r - y) - y tracks r = 0.5 sin(0.7 t) once
+ * it reaches it (|r' + r| < 2: the relay can hold y = r). From y = 1: y = -2 + 3 e^-t down to the
+ * crossing tc (bisected here), then y = r exactly. Here sigma is an index-2 unknown whose error
+ * estimate blows up as the step shrinks; the run must go on with it out of the error test: y
+ * within 1e-6 of r on every grid point after tc, the entry at tc to 1e-6. */
+static void test_sliding_tracking_relay(void) {
+  evrun x;
+  int rc = ev_run(&x, "*SYSTEM;\n"
+                      "r = 0.5*sin(0.7*time); e = r - y;\n"
+                      "BI1 y = 2*sgn(e) - y;\n"
+                      "*TR; TR 0 15; IC y = 1;\n"
+                      "PRINT(150) y, r;\n");
+  double lo = 0, hi = 2;
+  for (int k = 0; k < 200; k++) {
+    double mid = 0.5 * (lo + hi);
+    if (-2 + 3 * exp(-mid) > 0.5 * sin(0.7 * mid)) lo = mid;
+    else hi = mid;
+  }
+  CHECK(rc == 0);
+  CHECK(x.t && x.t->slides.n == 1 && fabs(x.t->slides.v[0].from - lo) <= 1e-6);
+  double worst = 0;
+  for (int g = 0; g <= 150; g++) {
+    double tt = 0.1 * g;
+    if (tt < lo + 0.05) continue;
+    double d = fabs(val(&x, tt, 1) - 0.5 * sin(0.7 * tt));
+    if (!(d <= worst)) worst = d;
+  }
+  CHECK(worst < 1e-6);
+  CHECK_NEAR(val(&x, 0.2, 1), -2 + 3 * exp(-0.2), 1e-6, 0);
+  ev_free(&x);
+}
+
 /* A sliding mode on an expression whose branches cannot be combined (floor) still stops the
  * run with the message naming it: x' = 1 - 2 floor(x + 1/2) from 1 falls to x = 1/2 at t = 1/2,
  * where floor(x + 1/2) = 0 pushes it back up. */
@@ -829,6 +936,9 @@ int main(void) {
   test_sliding_mode_two();
   test_sliding_mode_one_of_two_leaves();
   test_sliding_chain_of_three();
+  test_sliding_start_and_step();
+  test_sliding_stacked_blocks();
+  test_sliding_tracking_relay();
   test_sliding_mode_unsupported();
   test_crawl_guard();
   test_case_event_times();
