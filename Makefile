@@ -21,7 +21,17 @@ CFLAGS  += -std=c11 -D_POSIX_C_SOURCE=200809L $(OPT) $(WARN) $(SAN) -Iinclude -I
 SSLIB   ?= /usr/lib/x86_64-linux-gnu
 KLU_A   := $(foreach l,klu amd colamd btf suitesparseconfig,$(SSLIB)/lib$(l).a)
 KLU_LIBS ?= $(if $(strip $(foreach f,$(KLU_A),$(if $(wildcard $(f)),,missing))),-lklu,$(KLU_A))
-LDLIBS  += $(KLU_LIBS) -ldl -lpthread -lm
+# The reference LAPACK and BLAS (with gfortran's runtime) are linked statically the same way, for
+# the small eigenproblems of *PZ, *TRA and *FRE (src/lapack.c): opening them at run time cost
+# about 2 ms of a 9 ms course example. Without the archives (liblapack-dev, libblas-dev,
+# libgfortran-12-dev) they are opened at run time as before. REF_LAPACK_LIBS= turns it off.
+GCCLIB  ?= $(dir $(shell $(CC) -print-libgcc-file-name 2>/dev/null))
+REF_A   := $(SSLIB)/lapack/liblapack.a $(SSLIB)/blas/libblas.a $(GCCLIB)libgfortran.a $(GCCLIB)libquadmath.a
+REF_LAPACK_LIBS ?= $(if $(strip $(foreach f,$(REF_A),$(if $(wildcard $(f)),,missing))),,$(REF_A))
+ifneq ($(strip $(REF_LAPACK_LIBS)),)
+CFLAGS  += -DMPSIM_STATIC_REF_LAPACK
+endif
+LDLIBS  += $(KLU_LIBS) $(REF_LAPACK_LIBS) $(if $(strip $(REF_LAPACK_LIBS)),-static-libgcc) -ldl -lpthread -lm
 
 LIB_SRC := $(wildcard src/*.c)
 LIB_OBJ := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)

@@ -6,7 +6,8 @@
 #
 # Packages are installed with apt-get, as root or through sudo, only when something is missing:
 # the compiler and make (build-essential), KLU (libsuitesparse-dev), LAPACKE (liblapacke-dev,
-# libopenblas-dev; liblapack3 libblas3), gnuplot (gnuplot-nox) and python3 (the test suite's checker).
+# libopenblas-dev; liblapack3 libblas3; liblapack-dev libblas-dev gfortran to link the reference
+# LAPACK in), gnuplot (gnuplot-nox) and python3 (the test suite's checker).
 set -eu
 cd "$(dirname "$0")"
 
@@ -31,6 +32,8 @@ done
 [ -f /usr/include/suitesparse/klu.h ] || missing="$missing libsuitesparse-dev"
 [ -f /usr/include/lapacke.h ] || missing="$missing liblapacke-dev libopenblas-dev"
 [ -f /usr/lib/x86_64-linux-gnu/lapack/liblapack.so.3 ] || missing="$missing liblapack3 libblas3"
+[ -f /usr/lib/x86_64-linux-gnu/lapack/liblapack.a ] || missing="$missing liblapack-dev libblas-dev"
+case "$(cc -print-file-name=libgfortran.a 2>/dev/null)" in /*) ;; *) missing="$missing gfortran" ;; esac
 command -v gnuplot >/dev/null 2>&1 || missing="$missing gnuplot-nox"
 command -v python3 >/dev/null 2>&1 || missing="$missing python3"
 missing=${missing# }

@@ -4,10 +4,12 @@
  * start-up — more than a course example's whole analysis — though only *PZ uses it. So the few
  * routines pz.c calls are defined here with their own names and LAPACKE's prototypes, and the
  * first call opens a library and calls its Fortran routine:
- *   - for small problems (n <= SMALL_N, every course example) Debian's reference LAPACK and BLAS
+ *   - for small problems (n <= SMALL_N, every course example) Debian's reference LAPACK and BLAS:
+ *     linked into the program when the Makefile found their archives (MPSIM_STATIC_REF_LAPACK:
+ *     nothing to open; loading them cost about 2 ms of a 9 ms course example), else opened
  *     (liblapack3, libblas3, by their full paths, so that the alternatives' choice does not come
- *     in behind them): about 2.5 ms to load against 8-9 ms for OpenBLAS, whose optimised kernels
- *     only pay off on big dense matrices;
+ *     in behind them): 2.5 ms against 8-9 ms for OpenBLAS, whose optimised kernels only pay off
+ *     on big dense matrices;
  *   - for bigger ones OpenBLAS (libopenblas.so.0, which carries LAPACK too);
  *   - either one when the other is missing, and as the last resort liblapacke.so.3.
  * The handles and the resolved entry points are the only process-wide state of libmpsim: written
@@ -19,6 +21,7 @@
 #include <pthread.h>
 #include <stddef.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "lapack.h"
 
@@ -31,17 +34,23 @@ typedef void (*setthreads_fn)(int);
 typedef int (*getthreads_fn)(void);
 
 /* pz.c calls LAPACK from several threads at once: each library is opened exactly once. */
-static void *lapacke_h, *ref_h, *obl_h;
-static pthread_once_t lapacke_once = PTHREAD_ONCE_INIT, ref_once = PTHREAD_ONCE_INIT, obl_once = PTHREAD_ONCE_INIT;
+static void *lapacke_h, *obl_h;
+static pthread_once_t lapacke_once = PTHREAD_ONCE_INIT, obl_once = PTHREAD_ONCE_INIT;
+#ifndef MPSIM_STATIC_REF_LAPACK
+static void *ref_h;
+static pthread_once_t ref_once = PTHREAD_ONCE_INIT;
+#endif
 
 static void open_lapacke(void) { lapacke_h = dlopen("liblapacke.so.3", RTLD_NOW | RTLD_LOCAL); }
 
+#ifndef MPSIM_STATIC_REF_LAPACK
 /* The reference LAPACK, with the reference BLAS loaded first (RTLD_GLOBAL) so that its
  * dependency on libblas.so.3 is met by it and not by the alternatives' choice. */
 static void open_ref(void) {
   if (dlopen(REF_DIR "blas/libblas.so.3", RTLD_NOW | RTLD_GLOBAL))
     ref_h = dlopen(REF_DIR "lapack/liblapack.so.3", RTLD_NOW | RTLD_LOCAL);
 }
+#endif
 
 static void open_openblas(void) {
   obl_h = dlopen("libopenblas.so.0", RTLD_NOW | RTLD_LOCAL);
@@ -55,10 +64,22 @@ static void *lapacke_handle(void) {
   return lapacke_h;
 }
 
+#ifdef MPSIM_STATIC_REF_LAPACK
+/* The reference LAPACK linked into the program (Makefile: REF_LAPACK_LIBS): nothing to open;
+ * its routines are those lapacke.h declares. */
+static void *ref_routine(const char *name) {
+  if (strcmp(name, "dgeev_") == 0) return (void *)dgeev_;
+  if (strcmp(name, "dggev_") == 0) return (void *)dggev_;
+  if (strcmp(name, "dgebal_") == 0) return (void *)dgebal_;
+  return NULL;
+}
+static void *ref_handle(void) { return (void *)1; } /* always there */
+#else
 static void *ref_handle(void) {
   pthread_once(&ref_once, open_ref);
   return ref_h;
 }
+#endif
 
 static void *openblas_handle(void) {
   pthread_once(&obl_once, open_openblas);
@@ -73,9 +94,14 @@ static void *entry(const char *name) {
 
 /* The Fortran routine `name` for an order-n problem, or NULL (then LAPACKE is tried). */
 static void *ref_entry(const char *name, int n) {
+#ifdef MPSIM_STATIC_REF_LAPACK
+  void *h = n <= SMALL_N ? NULL : openblas_handle();
+  if (!h) return ref_routine(name);
+#else
   void *h = n <= SMALL_N ? ref_handle() : NULL;
   if (!h) h = openblas_handle();
   if (!h) h = ref_handle();
+#endif
   return h ? dlsym(h, name) : NULL;
 }
 
