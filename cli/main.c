@@ -155,7 +155,9 @@ static void tune_heap(void) {
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 512 << 20);
   mallopt(M_TOP_PAD, (int)pad);
-  char *p = malloc(64); /* the first allocation grows the heap by pad */
+  /* an allocation bigger than what the heap has left (something may have allocated before main:
+   * the heap's first 132 KiB may exist already) grows it, by pad more */
+  char *p = malloc((size_t)1 << 20);
   char *top = sbrk(0);
   if (p && top != (char *)-1 && top > p && (size_t)(top - p) <= 2 * pad) {
     uintptr_t b = ((uintptr_t)p + huge - 1) & ~(uintptr_t)(huge - 1);
