@@ -1452,6 +1452,16 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
     if (hlast > 0 && (t < tstop || hbefore == 0)) hbefore = hlast;
     if (trace) fprintf(stderr, "trace: step %.12g -> %.12g (tstop %.12g) rc %d order %d%s\n", tprev, t, tstop, rc,
                        bdf_get_stats(b)->order, forced ? " event predicted" : "");
+    if (rc == BDF_ERR_FAIL && SL.cur >= 0 && slider_relax(&SL, n)) {
+      /* the sigmas of an index-2 sliding phase fail the error test: go on without them */
+      double ta = bdf_t(b);
+      memcpy(xc, bdf_x(b), sizeof(double) * (size_t)c.n);
+      memcpy(y, bdf_xd(b), sizeof(double) * (size_t)c.n);
+      bdf_init(b, ta, xc, y, fmax(1e-3 * hbefore, 1e-9 * T));
+      t = ta;
+      hlast = 0;
+      continue;
+    }
     if (rc < 0 && modes) {
       /* a start exactly on a sliding surface (a block at rest under a force below its friction):
        * no step gets past it on either branch; slide on a switching function that is zero here */
@@ -1479,7 +1489,7 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
         }
         b = SL.cur >= 0 ? SL.sets.v[SL.cur].b : b_main;
         if (H.s) H.b = b;
-        slider_rate(&SL, &c, n, ta, h_init, xc, y, rtol, atol, st);
+        if (slider_any_free(&SL)) slider_rate(&SL, &c, n, ta, h_init, xc, y, rtol, atol, st);
         double hre = fmax(1e-3 * hbefore, 1e-9 * T);
         if (hre > 1e-2 * T) hre = 1e-2 * T;
         bdf_init(b, ta, xc, y, hre);
@@ -1491,16 +1501,6 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
         hlast = 0;
         continue;
       }
-    }
-    if (rc == BDF_ERR_FAIL && SL.cur >= 0 && slider_relax(&SL, n)) {
-      /* the sigmas of an index-2 sliding phase fail the error test: go on without them */
-      double ta = bdf_t(b);
-      memcpy(xc, bdf_x(b), sizeof(double) * (size_t)c.n);
-      memcpy(y, bdf_xd(b), sizeof(double) * (size_t)c.n);
-      bdf_init(b, ta, xc, y, fmax(1e-3 * hbefore, 1e-9 * T));
-      t = ta;
-      hlast = 0;
-      continue;
     }
     if (rc < 0) {
       strbuf sb = {0};
