@@ -9,6 +9,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -93,10 +94,17 @@ void out_fmt_g(char *buf, size_t size, int prec, double v) {
   double a = fabs(v);
   /* the decimal exponent from the binary one: a >= 2^(e2-1), so this is the true one or one
    * low (then a * 10^k has a digit too many, and the exponent is raised before rounding, so
-   * the digits are rounded once) */
-  int e2;
-  frexp(a, &e2);
-  int e = (int)floor((e2 - 1) * 0.30102999566398120);
+   * the digits are rounded once). e2 as frexp gives it, read off the bits when a is normal. */
+  uint64_t bits;
+  memcpy(&bits, &a, sizeof bits);
+  int e2, be = (int)(bits >> 52) & 0x7ff;
+  if (be)
+    e2 = be - 1022;
+  else
+    frexp(a, &e2);
+  double ex = (e2 - 1) * 0.30102999566398120;
+  int e = (int)ex;
+  if (ex < e) e--; /* floor */
   int k = prec - 1 - e; /* a * 10^k has prec digits before the point */
   if (prec < 1 || prec > 15 || k > 44 || k < -43) {
     snprintf(buf, size, "%.*g", prec, v);
@@ -115,11 +123,18 @@ void out_fmt_g(char *buf, size_t size, int prec, double v) {
     q /= 10;
     e++;
   }
+  static const char two[] = "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+                            "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+                            "8081828384858687888990919293949596979899";
   char dig[24];
-  for (int i = prec - 1; i >= 0; i--) {
-    dig[i] = (char)('0' + (int)(q % 10));
-    q /= 10;
+  int left = prec;
+  for (; left >= 2; left -= 2) { /* two digits a division */
+    unsigned r = (unsigned)(q % 100);
+    q /= 100;
+    dig[left - 1] = two[2 * r + 1];
+    dig[left - 2] = two[2 * r];
   }
+  if (left == 1) dig[0] = (char)('0' + (int)q);
   int nd = prec;
   while (nd > 1 && dig[nd - 1] == '0') nd--;
   char *o = buf;
@@ -331,16 +346,20 @@ static void csv_body(FILE *f, const mp_table *t) {
   int four = strcmp(t->kind, "four") == 0, hcol = -1;
   for (int j = 0; four && j < nc; j++)
     if (strcmp(t->cols.v[j].text, "h") == 0) hcol = j;
+  strbuf line = {0}; /* a row is written at once */
   for (int i = 0; i < nr; i++) {
+    line.len = 0;
     for (int j = 0; j < nc; j++) {
       double v = t->data.v[(size_t)i * nc + j];
       if (four && isnan(v)) snprintf(num, sizeof num, "%s", j == hcol ? "thd" : "");
       else out_fmt_g(num, sizeof num, 12, v);
-      if (j) fputc(',', f);
-      fputs(num, f);
+      if (j) sb_putc(&line, ',');
+      sb_puts(&line, num);
     }
-    fputc('\n', f);
+    sb_putc(&line, '\n');
+    fwrite(sb_str(&line), 1, line.len, f);
   }
+  sb_free(&line);
 }
 
 int out_write_csv(const char *dir, const mp_results *r, const mp_table *t, char **path_out) {
