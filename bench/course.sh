@@ -21,6 +21,9 @@ while [ $# -gt 0 ]; do
   shift
 done
 [ ${#files[@]} -gt 0 ] || files=(tests/cases/*.dyn)
+for f in "${files[@]}"; do
+  [ -f "$f" ] || { echo "course.sh: no such file: $f" >&2; exit 3; }
+done
 command -v hyperfine > /dev/null || { echo "course.sh: needs hyperfine (Debian package hyperfine)" >&2; exit 3; }
 mpsim=$(cd "$(dirname "$mpsim")" && pwd)/$(basename "$mpsim")
 out=$(mktemp -d)
