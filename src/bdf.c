@@ -313,7 +313,7 @@ static int newton(bdf *b, double t) {
       b->oldnrm = del;
       if (del <= 1e-4 * EPCON) return FAIL_NONE;
     } else {
-      double rate = pow(del / b->oldnrm, 1.0 / m);
+      double rate = m == 1 ? del / b->oldnrm : pow(del / b->oldnrm, 1.0 / m);
       if (rate > RATEMAX) return FAIL_CONV;
       b->ss = rate / (1.0 - rate);
     }
@@ -492,11 +492,13 @@ static void complete_step(bdf *b) {
       err_knew = b->err_km1;
     }
     /* Change the step only for a real gain: up by 2 when 2 is possible, down to [0.5, 0.9]. */
-    double r = pow(2.0 * err_knew + 1e-4, -1.0 / (b->kk + 1));
-    if (r >= 2.0)
+    /* r = x^(-1/(k+1)) decides only at r >= 2 (x <= 2^-(k+1)) and r <= 1 (x >= 1): the power
+     * itself is needed only for the second */
+    double x = 2.0 * err_knew + 1e-4;
+    if (x <= ldexp(1.0, -(b->kk + 1)))
       b->hh *= 2.0;
-    else if (r <= 1.0)
-      b->hh *= fmax(0.5, fmin(0.9, r));
+    else if (x >= 1.0)
+      b->hh *= fmax(0.5, fmin(0.9, pow(x, -1.0 / (b->kk + 1))));
   }
   if (b->hh > b->hmax) b->hh = b->hmax;
 
