@@ -473,6 +473,10 @@ static void json_events(FILE *f, const mp_table *t) {
     json_num(f, t->slides.v[i].from);
     fputs(", \"to\": ", f);
     json_num(f, t->slides.v[i].to);
+    if (t->slides.v[i].swept) { /* which run of a SWEEP: the value of the swept parameter */
+      fputs(", \"sweep_value\": ", f);
+      json_num(f, t->slides.v[i].sweep_value);
+    }
     fputc('}', f);
   }
   fputs("],\n", f);

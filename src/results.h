@@ -21,6 +21,8 @@ typedef struct mp_stats {
 typedef struct mp_slide {
   char *text;        /* the discontinuous expression whose branches were combined, as written */
   double from, to;   /* entry and exit times (to: NaN when the run ended on the surface) */
+  int swept;         /* the run was one of a SWEEP, for the value sweep_value */
+  double sweep_value;
 } mp_slide;
 
 typedef struct mp_table {

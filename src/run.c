@@ -111,7 +111,10 @@ static void merge_rows(mp_table *dst, mp_table *src, int swept, double sv) {
   a->wall_seconds += b->wall_seconds;
   for (int i = 0; i < src->event_times.n; i++) vec_push(dst->event_times, src->event_times.v[i]);
   for (int i = 0; i < src->slides.n; i++) {
-    vec_push(dst->slides, src->slides.v[i]);
+    mp_slide sl = src->slides.v[i];
+    sl.swept = swept;
+    sl.sweep_value = sv;
+    vec_push(dst->slides, sl);
     src->slides.v[i].text = NULL; /* now dst's */
   }
   if (src->failed && !dst->failed) {

@@ -1030,7 +1030,7 @@ static int slider_any_free(const slider *SL) {
 
 /* The table's record of a sliding mode: opened on entry, closed on exit. */
 static void slide_record_open(mp_table *tab, const slide_fn *f, double t) {
-  mp_slide r = {xstrdup(f->text), t, NAN};
+  mp_slide r = {xstrdup(f->text), t, NAN, 0, 0};
   vec_push(tab->slides, r);
 }
 

@@ -112,6 +112,10 @@ static void build_results(mp_results *r) {
   for (int i = 0; i < 4; i++) table_add_row(t, rows[i]);
   t->stats = (mp_stats){.steps = 42, .rejected = 3, .newton_iters = 97, .factorizations = 11,
                         .residuals = 150, .events = 1, .wall_seconds = 0.25};
+  /* two sliding phases of two runs of a SWEEP, the second lasting to the end */
+  mp_slide sl1 = {xstrdup("sgn(v)"), 0.25, 0.5, 1, 2.5}, sl2 = {xstrdup("sgn(v)"), 0.75, NAN, 1, 4};
+  vec_push(t->slides, sl1);
+  vec_push(t->slides, sl2);
   vec_push(r->tables, t);
 
   t = table_new(2, "dc", "static analysis");
@@ -196,6 +200,9 @@ static void test_json(const char *dir, const mp_results *r) {
   CHECK(strstr(s, "\"statistics\": {\"steps\": 42, \"rejected_steps\": 3, \"newton_iterations\": 97, "
                   "\"lu_factorisations\": 11, \"residual_evaluations\": 150, \"events\": 1, "
                   "\"wall_time_s\": 0.25}") != NULL);
+  CHECK(strstr(s, "\"sliding_modes\": [{\"expression\": \"sgn(v)\", \"from\": 0.25, \"to\": 0.5, "
+                  "\"sweep_value\": 2.5}, {\"expression\": \"sgn(v)\", \"from\": 0.75, \"to\": null, "
+                  "\"sweep_value\": 4}],") != NULL);
   CHECK(strstr(s, "\"section\": 2,") != NULL);
   CHECK(strstr(s, "\"file\": \"ball.2.dc.csv\",") != NULL);
   CHECK(strstr(s, "\"failed\": true,") != NULL);
