@@ -125,12 +125,14 @@ static double val(const evrun *x, double tt, int c) { return cell(x, row_at(x, t
 static int nevents(const evrun *x) { return x->t ? x->t->event_times.n : 0; }
 static double event_t(const evrun *x, int k) { return k < nevents(x) ? x->t->event_times.v[k] : NAN; }
 
-static int nwarnings_with(const evrun *x, const char *sub) {
+static int ndiags_with(const evrun *x, int severity, const char *sub) {
   int k = 0;
   for (int i = 0; i < x->d.list.n; i++)
-    if (x->d.list.v[i].severity == DIAG_WARNING && strstr(x->d.list.v[i].msg, sub)) k++;
+    if (x->d.list.v[i].severity == severity && strstr(x->d.list.v[i].msg, sub)) k++;
   return k;
 }
+
+static int nwarnings_with(const evrun *x, const char *sub) { return ndiags_with(x, DIAG_WARNING, sub); }
 
 /* ---- event location ------------------------------------------------------------------------------ */
 
@@ -768,6 +770,9 @@ static void test_sliding_stacked_blocks(void) {
   CHECK(x.t && x.t->slides.n == 2 && strcmp(x.t->slides.v[0].text, "sgn(A)") == 0 &&
         fabs(x.t->slides.v[0].from - t1) <= 1e-9 && fabs(x.t->slides.v[0].to - t2) <= 1e-9);
   CHECK(x.t && x.t->slides.n == 2 && fabs(x.t->slides.v[1].from - t2) <= 1e-9 && isnan(x.t->slides.v[1].to));
+  /* the note says what the end of A's mode asked: an equivalent value of -4/3 */
+  CHECK(ndiags_with(&x, DIAG_NOTE, "'sgn(A)' ends at time") == 1);
+  CHECK(ndiags_with(&x, DIAG_NOTE, "would be -1.33333, beyond [-1, 1]") == 1);
   ev_free(&x);
 }
 
