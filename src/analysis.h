@@ -20,6 +20,8 @@ typedef struct mp_run {
   int quiet;
   double rtol, atol;      /* command-line overrides (0: none) */
   int slide_sets;         /* sliding-mode set systems kept at once (0: the default, 32; tests set fewer) */
+  const char *sweep_name; /* in one run of a SWEEP: the parameter, and its value, for messages */
+  double sweep_value;
 } mp_run;
 
 /* Static analysis at time t from the start values x (length n), which it overwrites with the

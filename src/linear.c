@@ -93,7 +93,7 @@ int lin_setup(mp_system *s, const m_section *sec, const m_item *outs, int nout, 
   double *x = xcalloc((size_t)n + 1, sizeof(double));
   if (!s->linear) {
     /* the static operating point at time 0, every source at its value */
-    mp_run run = {s, NULL, d, quiet, 0, 0, 0};
+    mp_run run = {s, NULL, d, quiet, 0, 0, 0, NULL, 0};
     mp_stats st;
     memset(&st, 0, sizeof st);
     char *m = NULL;

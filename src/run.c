@@ -136,7 +136,11 @@ static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *
     R->status = 1;
     return;
   }
-  mp_run run = {s, ls_new(s->n, s->colptr, s->rowind), R->d, R->in->quiet, R->in->rtol, R->in->atol, 0};
+  mp_run run = {s, ls_new(s->n, s->colptr, s->rowind), R->d, R->in->quiet, R->in->rtol, R->in->atol, 0, NULL, 0};
+  if (swept && sec->sweep_param >= 0) {
+    run.sweep_name = m->params.v[sec->sweep_param].name;
+    run.sweep_value = sweep_value;
+  }
   arena a;
   arena_init(&a);
   int nitems;
@@ -166,6 +170,12 @@ static void run_tr_once(runner *R, mp_model *m, int k, mp_table *dct, mp_table *
     mp_table *ft = fot ? scratch_like(fot, swept) : NULL;
     item_prog *fp = fot ? items_compile(s, sec->fourier.v, sec->fourier.n) : NULL;
     int rc = tran_run(&run, sec, ip, tt, fp, ft);
+    if (rc && run.sweep_name && tt->message) { /* which run of the SWEEP failed */
+      strbuf b = {0};
+      sb_printf(&b, "with %s = %g, %s", run.sweep_name, run.sweep_value, tt->message);
+      free(tt->message);
+      tt->message = sb_take(&b);
+    }
     merge_rows(trt, tt, swept, sweep_value);
     if (ft) merge_rows(fot, ft, swept, sweep_value);
     items_free(fp);
@@ -202,7 +212,7 @@ static void run_dc_sweep(runner *R, int k) {
       release(R, m);
       break;
     }
-    mp_run run = {s, NULL, R->d, R->in->quiet || i > 0, R->in->rtol, R->in->atol, 0};
+    mp_run run = {s, NULL, R->d, R->in->quiet || i > 0, R->in->rtol, R->in->atol, 0, NULL, 0};
     int ni;
     m_item *its = section_items(m, ms, &ni, &a);
     item_prog *ip = items_compile(s, its, ni);

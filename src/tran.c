@@ -826,6 +826,15 @@ static void four_finish(const fourier *F, mp_table *four) {
   free(amp);
 }
 
+/* "section 3", or "section 3 (F0 = 2.5)" in one run of a SWEEP: where a message comes from. */
+static const char *where(const mp_run *run, const m_section *sec, char *buf, size_t n) {
+  if (run->sweep_name)
+    snprintf(buf, n, "section %d (%s = %g)", sec->index, run->sweep_name, run->sweep_value);
+  else
+    snprintf(buf, n, "section %d", sec->index);
+  return buf;
+}
+
 /* ---- sliding modes (slide.h) ------------------------------------------------------------------------ */
 
 /* A switching function the run met with no consistent branch on either side. */
@@ -1123,9 +1132,10 @@ static int slider_enter(slider *SL, mp_run *run, const m_section *sec, mp_system
       strbuf gs = {0};
       x_print(s->pool, f->g, &gs, model_xname, (void *)s->m);
       mp_loc none = {NULL, 0, 0};
-      diag_warning(run->d, none, "section %d: sliding mode from time %.10g: '%s' has no consistent branch on either "
+      char wb[160];
+      diag_warning(run->d, none, "%s: sliding mode from time %.10g: '%s' has no consistent branch on either "
                    "side of %s = 0 (the dynamics push the solution back from both sides); the run follows the surface "
-                   "with its equivalent (Filippov) value", sec->index, t, f->text, sb_str(&gs));
+                   "with its equivalent (Filippov) value", where(run, sec, wb, sizeof wb), t, f->text, sb_str(&gs));
       sb_free(&gs);
     }
     f->warned = 1;
@@ -1204,8 +1214,9 @@ static void slider_end(slider *SL, int i, double value, mp_run *run, const m_sec
     snprintf(why, sizeof why, "its equivalent value reached %g", side);
   else
     snprintf(why, sizeof why, "its equivalent value would be %.6g, beyond [-1, 1]", value);
-  diag_note(run->d, none, "section %d: the sliding mode on '%s' ends at time %.10g (%s)%s", sec->index, f->text, t, why,
-            f->nends == 5 ? "; further ends of it are not noted" : "");
+  char wb[160];
+  diag_note(run->d, none, "%s: the sliding mode on '%s' ends at time %.10g (%s)%s", where(run, sec, wb, sizeof wb),
+            f->text, t, why, f->nends == 5 ? "; further ends of it are not noted" : "");
 }
 
 /* Ends, one at a time, the sliding modes of the set followed whose sigma in the consistent values
@@ -1391,8 +1402,9 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
   for (int i = 0; i < n; i++)
     if (given[i] && jumped[i] && !run->quiet) {
       mp_loc none = {NULL, 0, 0};
-      diag_warning(run->d, none, "section %d: the initial value of %s (%g) contradicts a constraint; it starts at %g",
-                   sec->index, s->unk_name[i], x0[i], xc[i]);
+      char wb[160];
+      diag_warning(run->d, none, "%s: the initial value of %s (%g) contradicts a constraint; it starts at %g",
+                   where(run, sec, wb, sizeof wb), s->unk_name[i], x0[i], xc[i]);
     }
   b = b_main = bdf_new(&bp, &bo);
   if (SL.cur >= 0) b = SL.sets.v[SL.cur].b; /* started on sliding surfaces */
@@ -1741,9 +1753,10 @@ int tran_run(mp_run *run, const m_section *sec, item_prog *ip, mp_table *tab, it
         strbuf ex = {0};
         x_print(s->pool, S.mode_src.v[held], &ex, model_xname, (void *)m);
         mp_loc none = {NULL, 0, 0};
-        diag_warning(run->d, none, "section %d: the switching function '%s' changed more than 10 times within "
+        char wb[160];
+        diag_warning(run->d, none, "%s: the switching function '%s' changed more than 10 times within "
                      "%g s near time %.10g (chattering); its branch is held until it settles",
-                     sec->index, sb_str(&ex), 1e-9 * T, tend);
+                     where(run, sec, wb, sizeof wb), sb_str(&ex), 1e-9 * T, tend);
         sb_free(&ex);
       }
     }

@@ -46,6 +46,9 @@ static double wall_now(void) {
  * the problem file path. */
 static int slide_sets; /* mp_run.slide_sets of the runs (0: the default cache of sliding-mode systems) */
 
+static const char *sweep_name; /* mp_run.sweep_name and sweep_value of the runs */
+static double sweep_value;
+
 static int ev_run_src(evrun *x, const char *text, const char *path) {
   memset(x, 0, sizeof *x);
   x->rc = -1;
@@ -64,8 +67,10 @@ static int ev_run_src(evrun *x, const char *text, const char *path) {
   if (!x->m || x->m->sections.n < 1) goto fail;
   x->s = form_build(x->m, &x->d);
   if (!x->s) goto fail;
-  x->r = (mp_run){x->s, ls_new(x->s->n, x->s->colptr, x->s->rowind), &x->d, 0, 0, 0, 0};
+  x->r = (mp_run){x->s, ls_new(x->s->n, x->s->colptr, x->s->rowind), &x->d, 0, 0, 0, 0, NULL, 0};
   x->r.slide_sets = slide_sets;
+  x->r.sweep_name = sweep_name;
+  x->r.sweep_value = sweep_value;
   const m_section *sec = &x->m->sections.v[0];
   x->ip = items_compile(x->s, sec->print.v, sec->print.n);
   x->t = table_new(1, "tr", "transient analysis");
@@ -720,6 +725,7 @@ static void test_sliding_start_and_step(void) {
     CHECK_NEAR(val(&x, 0.1 * g, 3), 3, 1e-9, 0);
   }
   CHECK(x.t && x.t->slides.n == 1 && x.t->slides.v[0].from == 0 && isnan(x.t->slides.v[0].to));
+  CHECK(nwarnings_with(&x, "section 1: sliding mode from time 0:") == 1);
   ev_free(&x);
   rc = ev_run(&x, "*SYSTEM;\n"
                   "m = 2; R0 = 4;\n"
@@ -734,6 +740,20 @@ static void test_sliding_start_and_step(void) {
   CHECK_NEAR(val(&x, 1.0, 3), 3, 1e-9, 0);
   CHECK_NEAR(val(&x, 2.0, 2), 0, 1e-9, 0);
   CHECK_NEAR(val(&x, 2.0, 1), 0, 1e-9, 0);
+  ev_free(&x);
+  /* in one run of a SWEEP the messages name the value */
+  sweep_name = "F0";
+  sweep_value = 2.5;
+  rc = ev_run(&x, "*SYSTEM;\n"
+                  "m = 2; R0 = 4;\n"
+                  "MASS > C Bx = m;\n"
+                  "R > J Bx = R0*sgn(Bx);\n"
+                  "PUSH > J Bx = -3;\n"
+                  "*TR; TR 0 1;\n"
+                  "PRINT(10) Bx;\n");
+  sweep_name = NULL;
+  CHECK(rc == 0);
+  CHECK(nwarnings_with(&x, "section 1 (F0 = 2.5): sliding mode from time 0:") == 1);
   ev_free(&x);
 }
 

@@ -155,7 +155,7 @@ static void tra_vs_tr(const char *name, const char *text, double reltol) {
     return;
   }
   const m_section *tr = &x.m->sections.v[0], *tra = &x.m->sections.v[1];
-  mp_run run = {x.s, ls_new(x.s->n, x.s->colptr, x.s->rowind), &x.d, 1, 0, 0, 0};
+  mp_run run = {x.s, ls_new(x.s->n, x.s->colptr, x.s->rowind), &x.d, 1, 0, 0, 0, NULL, 0};
   item_prog *ip = items_compile(x.s, tr->print.v, tr->print.n);
   mp_table *t = table_new(1, "tr", "transient");
   table_add_col(t, "time", "s");
